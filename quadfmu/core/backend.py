@@ -1,0 +1,41 @@
+"""Elementwise math for one vehicle (Python floats) or many (numpy arrays).
+
+Every formula in the core is written once against one of these namespaces, so the same body
+runs fast on floats inside the FMU and vectorised on arrays for batches of vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+
+def _where_scalar(cond, a, b):
+    return a if cond else b
+
+
+def _clip_scalar(x, lo, hi):
+    return lo if x < lo else hi if x > hi else x
+
+
+def _isfinite_all_scalar(values) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _isfinite_all_array(values) -> bool:
+    return all(bool(np.all(np.isfinite(v))) for v in values)
+
+
+SCALAR = SimpleNamespace(
+    sin=math.sin, cos=math.cos, sqrt=math.sqrt, atan2=math.atan2, asin=math.asin,
+    abs=abs, where=_where_scalar, clip=_clip_scalar, maximum=max, minimum=min,
+    fmod=math.fmod, all_finite=_isfinite_all_scalar, pi=math.pi,
+)
+
+ARRAY = SimpleNamespace(
+    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, asin=np.arcsin,
+    abs=np.abs, where=np.where, clip=np.clip, maximum=np.maximum, minimum=np.minimum,
+    fmod=np.fmod, all_finite=_isfinite_all_array, pi=np.pi,
+)

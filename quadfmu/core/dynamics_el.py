@@ -1,0 +1,44 @@
+"""Euler-Lagrange equations of motion (paper eq. 34, corrected by physics.md errata 1-4).
+
+State (12): x y z vx vy vz phi theta psi dphi dtheta dpsi (ENU, ZYX Euler angles).
+    xi_ddot  = (B e3 T - m g e3) / m
+    J eta_ddot + C(eta, eta_dot) eta_dot = W^T tau,   J = W^T I W
+The wrench (T, tau_x, tau_y, tau_z) is held constant over a step.
+"""
+
+from __future__ import annotations
+
+from .backend import SCALAR
+from .coriolis import coriolis_entries, coriolis_times_rates, generalised_torque, solve_inertia
+from .params import Params
+
+STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
+# Indices whose derivative is another state (positions), for the semi-implicit Euler split.
+POSITION_SLOTS = (0, 1, 2, 6, 7, 8)
+VELOCITY_SLOTS = (3, 4, 5, 9, 10, 11)
+
+
+def make_rhs(p: Params, xm=SCALAR):
+    """f(state, wrench) -> d state / dt for one vehicle (floats) or many (arrays, xm=ARRAY)."""
+    m, g = p.m, p.g
+    Ixx, Iyy, Izz = p.Ixx, p.Iyy, p.Izz
+    sin, cos = xm.sin, xm.cos
+
+    def rhs(s, wrench):
+        _, _, _, vx, vy, vz, ph, th, ps, dph, dth, dps = s
+        thrust, tx, ty, tz = wrench
+        sph, cph = sin(ph), cos(ph)
+        sth, cth = sin(th), cos(th)
+        sps, cps = sin(ps), cos(ps)
+        a = thrust / m
+        # B e3: third column of paper eq. 6
+        ax = a * (sph * sps + sth * cph * cps)
+        ay = a * (sth * cph * sps - sph * cps)
+        az = a * (cph * cth) - g
+        c = coriolis_entries(sph, cph, sth, cth, dph, dth, dps, Ixx, Iyy, Izz)
+        ce0, ce1, ce2 = coriolis_times_rates(c, dph, dth, dps)
+        q0, q1, q2 = generalised_torque(sph, cph, sth, cth, tx, ty, tz)
+        ddph, ddth, ddps = solve_inertia(sph, cph, sth, cth, q0 - ce0, q1 - ce1, q2 - ce2, Ixx, Iyy, Izz)
+        return (vx, vy, vz, ax, ay, az, dph, dth, dps, ddph, ddth, ddps)
+
+    return rhs

@@ -1,0 +1,97 @@
+"""Model parameters: one validated, immutable record (defaults: interface.md, Luukkonen 2011)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from .errors import ParameterError
+
+# Below this |cos(theta)| the Euler-Lagrange equations are refused: W is singular at
+# theta = +-90 deg and its inverse grows like 1/cos(theta), so 1e-3 (0.057 deg from the
+# singularity) is where round-off in eta_ddot reaches about 1e-10 relative.
+SINGULARITY_COS = 1e-3
+
+FORMULATIONS = {1: "euler_lagrange", 2: "quaternion"}
+INTEGRATORS = {1: "euler", 2: "semi_implicit_euler", 3: "rk4", 4: "rk45"}
+
+
+@dataclass(frozen=True)
+class Params:
+    """Physical, controller and numerical parameters of one quadcopter."""
+
+    m: float = 0.468
+    g: float = 9.81
+    l: float = 0.225  # noqa: E741 - the paper's and interface.md's name
+    k: float = 2.98e-6
+    b: float = 1.14e-7
+    Ixx: float = 4.856e-3
+    Iyy: float = 4.856e-3
+    Izz: float = 8.801e-3
+    omega_max: float = 1000.0
+    # Attitude PID (seed author's code): error obeys s^3 + kd s^2 + kp s + ki = 0.
+    kp: float = 8.0
+    ki: float = 5.5
+    kd: float = 4.0
+    i_limit: float = 1.0  # anti-windup: |integral of attitude error| <= i_limit (rad s)
+    # Position hold (beyond the paper): PD loops around the attitude PID.
+    kp_xy: float = 0.4
+    kd_xy: float = 1.0
+    kp_z: float = 4.0
+    kd_z: float = 3.0
+    max_tilt: float = 0.35  # rad, tilt the position loop may command
+    # Numerics
+    h: float = 1e-3
+    rtol: float = 1e-6
+    formulation: int = 1
+    integrator: int = 3
+    ground_contact: bool = False
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    @property
+    def hover_omega(self) -> float:
+        """Rotor speed at which four rotors carry the weight: sqrt(m g / (4 k))."""
+        return math.sqrt(self.m * self.g / (4.0 * self.k))
+
+    @property
+    def max_thrust(self) -> float:
+        """Largest collective thrust, 4 k omega_max^2 (N)."""
+        return 4.0 * self.k * self.omega_max**2
+
+    def with_values(self, **changes: float) -> Params:
+        """A validated copy with some values changed."""
+        return replace(self, **changes)
+
+
+_POSITIVE = ("m", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "h", "rtol", "max_tilt")
+_NON_NEGATIVE = ("g", "kp", "ki", "kd", "i_limit", "kp_xy", "kd_xy", "kp_z", "kd_z")
+
+
+def validate(p: Params) -> None:
+    """Raise ParameterError naming the first parameter that is out of range."""
+    for f in fields(p):
+        value = getattr(p, f.name)
+        if f.name in ("formulation", "integrator", "ground_contact"):
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f.name, value, "must be a finite number")
+    for name in _POSITIVE:
+        if getattr(p, name) <= 0.0:
+            raise ParameterError(name, getattr(p, name), "must be > 0")
+    for name in _NON_NEGATIVE:
+        if getattr(p, name) < 0.0:
+            raise ParameterError(name, getattr(p, name), "must be >= 0")
+    if p.formulation not in FORMULATIONS:
+        raise ParameterError("formulation", p.formulation, f"must be one of {sorted(FORMULATIONS)}")
+    if p.integrator not in INTEGRATORS:
+        raise ParameterError("integrator", p.integrator, f"must be one of {sorted(INTEGRATORS)}")
+    # A rigid body's principal moments obey the triangle inequality.
+    i = (p.Ixx, p.Iyy, p.Izz)
+    if any(2.0 * v > sum(i) * (1.0 + 1e-12) for v in i):
+        raise ParameterError("Izz" if p.Izz >= max(i) else "Ixx", i, "inertia violates the triangle inequality")
+    if p.max_tilt >= math.pi / 2:
+        raise ParameterError("max_tilt", p.max_tilt, "must be < pi/2")
+    if p.rtol >= 1.0:
+        raise ParameterError("rtol", p.rtol, "must be < 1")

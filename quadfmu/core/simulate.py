@@ -1,0 +1,135 @@
+"""Entry points: `simulate` for one vehicle (recorded outputs), `simulate_batch` for N at once.
+
+Both step the same formulas: the batch path calls the very functions the single vehicle uses,
+with numpy's elementwise math (backend.ARRAY) in place of Python's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import fields
+from types import SimpleNamespace
+
+import numpy as np
+
+from . import dynamics_el, dynamics_quat
+from .attitude_pid import attitude_control
+from .backend import ARRAY
+from .errors import ParameterError
+from .ground import rest_on_ground_el, rest_on_ground_quaternion
+from .integrators import euler_kernel, rk4_kernel
+from .params import Params
+from .position_hold import position_setpoints
+from .rotors import clamp_rotor_speeds, rotor_wrench
+from .states import el_to_quaternion_state, quaternion_to_el_state
+from .vehicle import InitialConditions, Inputs, Vehicle
+
+
+def simulate(params: Params, initial: InitialConditions, inputs: Inputs | Callable[[float], Inputs],
+             stop_time: float, output_interval: float, control_start_time: float = 0.0,
+             names: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")) -> dict[str, np.ndarray]:
+    """Run one vehicle and record `names` (any of Vehicle.outputs()) every output_interval.
+
+    `inputs` is fixed or a function of time evaluated at each output point (piecewise constant).
+    """
+    vehicle = Vehicle(params, initial, control_start_time)
+    n = int(round(stop_time / output_interval))
+    record = {name: np.empty(n + 1) for name in ("time", *names)}
+
+    def store(i: int) -> None:
+        out = vehicle.outputs()
+        record["time"][i] = vehicle.t
+        for name in names:
+            record[name][i] = out[name]
+
+    store(0)
+    for i in range(n):
+        u = inputs(vehicle.t) if callable(inputs) else inputs
+        vehicle.advance(u, output_interval)
+        store(i + 1)
+    return record
+
+
+def stack_params(params: Params | list[Params], n: int) -> SimpleNamespace:
+    """One namespace whose numeric fields are arrays of length n (each Params validated)."""
+    plist = params if isinstance(params, list) else [params] * n
+    if len(plist) != n:
+        raise ParameterError("params", len(plist), f"need {n} parameter sets")
+    for name in ("formulation", "integrator", "ground_contact", "h"):
+        if len({getattr(q, name) for q in plist}) != 1:
+            raise ParameterError(name, "varies", "must be the same for every vehicle of a batch")
+    if plist[0].integrator not in (1, 3):
+        raise ParameterError("integrator", plist[0].integrator, "the batch path supports 1 (Euler) and 3 (RK4)")
+    out = {}
+    for f in fields(Params):
+        values = [getattr(q, f.name) for q in plist]
+        out[f.name] = values[0] if f.name in ("formulation", "integrator", "ground_contact", "h") \
+            else np.array(values, dtype=float)
+    return SimpleNamespace(**out)
+
+
+def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs: dict,
+                   stop_time: float, control_start_time=0.0) -> np.ndarray:
+    """Advance N vehicles by stop_time; returns their final states in the Euler-Lagrange layout.
+
+    initial_el: shape (12, N), rows as dynamics_el.STATE_NAMES. inputs: dict with keys of
+    Inputs' fields (mode, omega (4, N), eta_ref (3, N), thrust_ref, position_ref (3, N),
+    efficiency (4, N)); each value a scalar, a row or an (rows, N) array.
+    """
+    initial_el = np.asarray(initial_el, dtype=float)
+    n = initial_el.shape[1]
+    p = stack_params(params, n)
+    quaternion = p.formulation == 2
+    module = dynamics_quat if quaternion else dynamics_el
+    rhs = module.make_rhs(p, ARRAY)
+    size = len(module.STATE_NAMES)
+    kernel = rk4_kernel(size) if p.integrator == 3 else euler_kernel(size)
+    u = _broadcast_inputs(inputs, n)
+    s = tuple(initial_el)
+    if quaternion:
+        s = el_to_quaternion_state(s, ARRAY)
+    integral = (np.zeros(n), np.zeros(n), np.zeros(n))
+    control_start = np.broadcast_to(np.asarray(control_start_time, dtype=float), (n,))
+    steps = max(1, math.ceil(stop_time / p.h - 1e-9))
+    t = 0.0
+    for i in range(steps):
+        h = p.h if i < steps - 1 else stop_time - t
+        if abs(h - p.h) <= 1e-9 * p.h:
+            h = p.h
+        el = quaternion_to_el_state(s, ARRAY) if quaternion else s
+        eta, eta_dot = el[6:9], el[9:12]
+        phi_pos, theta_pos, thrust_pos = position_setpoints(el[0:3], el[3:6], eta, u["position_ref"], p, ARRAY)
+        hold = u["mode"] == 2
+        eta_ref = (np.where(hold, phi_pos, u["eta_ref"][0]), np.where(hold, theta_pos, u["eta_ref"][1]),
+                   u["eta_ref"][2])
+        thrust_ref = np.where(hold, thrust_pos, u["thrust_ref"])
+        speeds, sat_c, new_integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p, h, ARRAY)
+        *open_speeds, sat_o = clamp_rotor_speeds(*u["omega"], p.omega_max, ARRAY)
+        open_loop = (u["mode"] == 0) | (t < control_start)
+        w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
+        integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
+        wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b)
+        s = kernel(rhs, s, wrench, h)
+        if quaternion:
+            s = dynamics_quat.normalise(s, ARRAY)
+        if p.ground_contact:
+            s, _ = (rest_on_ground_quaternion if quaternion else rest_on_ground_el)(s, ARRAY)
+        t = stop_time if i == steps - 1 else t + h
+    el = quaternion_to_el_state(s, ARRAY) if quaternion else s
+    return np.array(el)
+
+
+def _broadcast_inputs(inputs: dict, n: int) -> dict:
+    defaults = Inputs()
+    out = {}
+    for f in fields(Inputs):
+        value = inputs.get(f.name, getattr(defaults, f.name))
+        arr = np.asarray(value, dtype=float)
+        rows = 1 if f.name in ("mode", "thrust_ref") else len(getattr(defaults, f.name))
+        if rows == 1:
+            out[f.name] = np.broadcast_to(arr, (n,))
+        else:
+            arr = arr.reshape(rows, -1) if arr.ndim else np.full((rows, 1), float(arr))
+            out[f.name] = np.broadcast_to(arr, (rows, n))
+    return out

@@ -1,0 +1,271 @@
+"""One closed-loop quadcopter: rotors, controllers, dynamics and integrator stepped together.
+
+This is what the FMU adapter wraps. Modes (interface.md): 0 = rotor speeds from the inputs,
+1 = attitude PID, 2 = position hold. The controller samples once per internal step `h` and its
+rotor speeds are held over that step. Before `control_start_time` modes 1 and 2 run open loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from . import dynamics_el, dynamics_quat
+from .attitude_pid import attitude_control
+from .errors import DivergenceError, InputError
+from .frames import (
+    body_rates,
+    check_euler_regular,
+    euler_from_quaternion,
+    euler_rates,
+    quaternion_from_euler,
+    rotation_from_quaternion,
+    rotation_matrix,
+)
+from .ground import rest_on_ground_el, rest_on_ground_quaternion
+from .integrators import euler_kernel, rk4_kernel, rk45_advance, semi_implicit_euler_step
+from .params import Params
+from .position_hold import position_setpoints
+from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
+from .states import el_to_quaternion_state, quaternion_to_el_state
+
+MODES = (0, 1, 2)
+# Beyond these the state is treated as diverged: no quadcopter gets there and survives.
+MAX_POSITION = 1e6
+MAX_SPEED = 1e4
+MAX_RATE = 1e4
+
+
+@dataclass
+class Inputs:
+    """The FMU's inputs (interface.md), grouped."""
+
+    mode: int = 1
+    omega: tuple = (0.0, 0.0, 0.0, 0.0)
+    eta_ref: tuple = (0.0, 0.0, 0.0)
+    thrust_ref: float = 0.0
+    position_ref: tuple = (0.0, 0.0, 0.0)
+    efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
+
+    def validate(self) -> None:
+        """Raise InputError naming the first bad input."""
+        if self.mode not in MODES:
+            raise InputError("mode", self.mode, f"must be one of {MODES}")
+        groups = (("omega", self.omega), ("eta_ref", self.eta_ref), ("position_ref", self.position_ref),
+                  ("efficiency", self.efficiency), ("thrust_ref", (self.thrust_ref,)))
+        for name, values in groups:
+            for i, v in enumerate(values):
+                if not math.isfinite(v):
+                    raise InputError(f"{name}[{i}]", v)
+        for i, w in enumerate(self.omega):
+            if w < 0.0:
+                raise InputError(f"omega{i + 1}", w, "rotor speed commands must be >= 0")
+        for i, e in enumerate(self.efficiency):
+            if e < 0.0:
+                raise InputError(f"efficiency{i + 1}", e, "must be >= 0")
+        if self.thrust_ref < 0.0:
+            raise InputError("thrust_ref", self.thrust_ref, "must be >= 0 (0 = hold the weight)")
+
+
+@dataclass
+class InitialConditions:
+    """Initial position, velocity, ZYX Euler angles and Euler-angle rates (ENU)."""
+
+    position: tuple = (0.0, 0.0, 0.0)
+    velocity: tuple = (0.0, 0.0, 0.0)
+    euler: tuple = (0.0, 0.0, 0.0)
+    euler_rates: tuple = (0.0, 0.0, 0.0)
+
+    def el_state(self) -> tuple:
+        return (*self.position, *self.velocity, *self.euler, *self.euler_rates)
+
+
+@dataclass
+class Vehicle:
+    """A quadcopter that advances in time under given inputs; all of its state is plain data."""
+
+    params: Params = field(default_factory=Params)
+    initial: InitialConditions = field(default_factory=InitialConditions)
+    control_start_time: float = 0.0
+    start_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        p = self.params
+        self.quaternion = p.formulation == 2
+        module = dynamics_quat if self.quaternion else dynamics_el
+        self._rhs = module.make_rhs(p)
+        self._slots = (module.VELOCITY_SLOTS, module.POSITION_SLOTS)
+        n = len(module.STATE_NAMES)
+        self._fixed_step = {1: euler_kernel(n), 3: rk4_kernel(n)}.get(p.integrator)
+        for name, value in (("control_start_time", self.control_start_time), ("start_time", self.start_time)):
+            if not math.isfinite(value):
+                raise InputError(name, value)
+        initial = self.initial.el_state()
+        for name, value in zip(dynamics_el.STATE_NAMES, initial):
+            if not math.isfinite(value):
+                raise InputError(name + "0", value, "initial value must be finite")
+        if not self.quaternion:
+            check_euler_regular(initial[7])
+        self.reset()
+
+    # --- state ------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the initial conditions."""
+        el = self.initial.el_state()
+        self.state = el_to_quaternion_state(el) if self.quaternion else el
+        self.steps = 0  # internal steps taken; time = start_time + steps * h + partial
+        self.t = self.start_time
+        self.integral = (0.0, 0.0, 0.0)
+        self.rk45_h = self.params.h
+        self.saturated = False
+        self.omega_applied = (0.0, 0.0, 0.0, 0.0)
+        self.wrench = (0.0, 0.0, 0.0, 0.0)
+        self.landed = False
+        if self.params.ground_contact:
+            self._ground()
+
+    def snapshot(self) -> dict:
+        """Everything that determines the future, as JSON-able data (floats round-trip exactly)."""
+        return {
+            "state": list(self.state), "t": self.t, "steps": self.steps, "integral": list(self.integral),
+            "rk45_h": self.rk45_h, "saturated": self.saturated, "omega_applied": list(self.omega_applied),
+            "wrench": list(self.wrench), "landed": self.landed,
+        }
+
+    def restore(self, snap: dict) -> None:
+        """Inverse of snapshot."""
+        self.state = tuple(snap["state"])
+        self.t = snap["t"]
+        self.steps = snap["steps"]
+        self.integral = tuple(snap["integral"])
+        self.rk45_h = snap["rk45_h"]
+        self.saturated = snap["saturated"]
+        self.omega_applied = tuple(snap["omega_applied"])
+        self.wrench = tuple(snap["wrench"])
+        self.landed = snap["landed"]
+
+    # --- stepping -----------------------------------------------------------------------
+    def advance(self, inputs: Inputs, duration: float) -> None:
+        """Advance by `duration` in internal steps of h; the last one lands exactly on the end.
+
+        Raises InputError, SingularityError or DivergenceError; on error the state is left as it
+        was before the call.
+        """
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise InputError("step size", duration, "must be finite and >= 0")
+        inputs.validate()
+        before = self.snapshot()
+        try:
+            self._advance(inputs, duration)
+            self._check()
+        except Exception:
+            self.restore(before)
+            raise
+
+    def _advance(self, inputs: Inputs, duration: float) -> None:
+        h = self.params.h
+        end = self.t + duration
+        n = max(1, math.ceil(duration / h - 1e-9)) if duration > 0.0 else 0
+        saturated = False
+        for i in range(n):
+            step = h if i < n - 1 else end - self.t
+            if abs(step - h) <= 1e-9 * h:
+                step = h
+            saturated |= self._substep(inputs, step)
+            self.t = end if i == n - 1 else self.t + step
+        self.saturated = saturated
+
+    def _substep(self, inputs: Inputs, h: float) -> bool:
+        p = self.params
+        if inputs.mode == 0 or self.t < self.control_start_time:
+            w1, w2, w3, w4 = inputs.omega
+            w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
+        else:
+            (w1, w2, w3, w4), saturated = self._control(inputs, h)
+        e1, e2, e3, e4 = inputs.efficiency
+        wrench = rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b)
+        self.omega_applied = (w1, w2, w3, w4)
+        self.wrench = wrench
+        s = self.state
+        if self._fixed_step is not None:
+            s = self._fixed_step(self._rhs, s, wrench, h)
+        elif p.integrator == 2:
+            s = semi_implicit_euler_step(self._rhs, s, wrench, h, *self._slots)
+        else:
+            s, self.rk45_h, _, _ = rk45_advance(self._rhs, s, wrench, h, self.rk45_h, p.h, p.rtol)
+        if self.quaternion:
+            s = dynamics_quat.normalise(s)
+        else:
+            check_euler_regular(s[7])
+        self.state = s
+        if p.ground_contact:
+            self._ground()
+        return bool(saturated)
+
+    def _control(self, inputs: Inputs, h: float):
+        p = self.params
+        s = self.euler_state()
+        eta, eta_dot = s[6:9], s[9:12]
+        if inputs.mode == 2:
+            phi_ref, theta_ref, thrust = position_setpoints(s[0:3], s[3:6], eta, inputs.position_ref, p)
+            eta_ref = (phi_ref, theta_ref, inputs.eta_ref[2])
+        else:
+            eta_ref, thrust = inputs.eta_ref, inputs.thrust_ref
+        speeds, saturated, self.integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust, self.integral, p, h)
+        return speeds, saturated
+
+    def _ground(self) -> None:
+        rest = rest_on_ground_quaternion if self.quaternion else rest_on_ground_el
+        self.state, self.landed = rest(self.state)
+
+    def _check(self) -> None:
+        s = self.state
+        if not all(math.isfinite(v) for v in s):
+            raise DivergenceError(f"state is not finite at t = {self.t:.6g}: {s}")
+        if max(abs(v) for v in s[0:3]) > MAX_POSITION or max(abs(v) for v in s[3:6]) > MAX_SPEED:
+            raise DivergenceError(f"position or velocity beyond plausible bounds at t = {self.t:.6g}")
+        rates = s[10:13] if self.quaternion else s[9:12]
+        if max(abs(v) for v in rates) > MAX_RATE:
+            raise DivergenceError(f"angular rate beyond {MAX_RATE} rad/s at t = {self.t:.6g}")
+
+    # --- views --------------------------------------------------------------------------
+    def euler_state(self) -> tuple:
+        """The state in the Euler-Lagrange layout, whatever the formulation."""
+        return quaternion_to_el_state(self.state) if self.quaternion else self.state
+
+    def outputs(self) -> dict:
+        """All of interface.md's outputs for the current state."""
+        p = self.params
+        s = self.state
+        if self.quaternion:
+            x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr = s
+            ph, th, ps = euler_from_quaternion(qw, qx, qy, qz)
+            dph, dth, dps = euler_rates(ph, th, wp, wq, wr)
+            rot = rotation_from_quaternion(qw, qx, qy, qz)
+        else:
+            x, y, z, vx, vy, vz, ph, th, ps, dph, dth, dps = s
+            qw, qx, qy, qz = quaternion_from_euler(ph, th, ps)
+            wp, wq, wr = body_rates(ph, th, dph, dth, dps)
+            rot = rotation_matrix(ph, th, ps)
+        thrust, tx, ty, tz = self.wrench
+        out = {
+            "x": x, "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz,
+            "phi": ph, "theta": th, "psi": ps, "dphi": dph, "dtheta": dth, "dpsi": dps,
+            "p": wp, "q": wq, "r": wr, "qw": qw, "qx": qx, "qy": qy, "qz": qz,
+            "thrust": thrust, "tau_x": tx, "tau_y": ty, "tau_z": tz,
+            "energy": total_energy(p, (vx, vy, vz), (wp, wq, wr), z),
+            "saturated": self.saturated, "landed": self.landed,
+        }
+        for i, w in enumerate(self.omega_applied, start=1):
+            out[f"omega{i}_out"] = w
+        for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l), start=1):
+            out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
+        return out
+
+
+def total_energy(p: Params, velocity, rates, z) -> float:
+    """Kinetic (translational + rotational) plus potential energy (J)."""
+    vx, vy, vz = velocity
+    wp, wq, wr = rates
+    return (0.5 * p.m * (vx * vx + vy * vy + vz * vz)
+            + 0.5 * (p.Ixx * wp * wp + p.Iyy * wq * wq + p.Izz * wr * wr) + p.m * p.g * z)
