@@ -52,8 +52,19 @@ def euler_rates(phi, theta, p, q, r, xm=SCALAR):
     return (p + sth * dpsi, cph * q - sph * r, dpsi)
 
 
-def check_euler_regular(theta: float) -> None:
-    """Raise SingularityError where the ZYX Euler angles lose a degree of freedom."""
+def check_euler_regular(theta: float, theta_before: float | None = None) -> None:
+    """Raise SingularityError where the ZYX Euler angles lose a degree of freedom.
+
+    With theta_before (theta at the start of the step) it also catches a step that jumps over
+    the narrow |cos(theta)| < SINGULARITY_COS band: cos(theta) changing sign means theta crossed
+    +-90 deg, where the Euler-Lagrange equations are not defined.
+    """
+    if theta_before is not None and math.cos(theta_before) * math.cos(theta) <= 0.0:
+        raise SingularityError(
+            f"Euler singularity: theta crossed +-90 deg within one step (from "
+            f"{math.degrees(theta_before):.4f} to {math.degrees(theta):.4f} deg); "
+            f"use formulation 2 (quaternion)"
+        )
     if abs(math.cos(theta)) < SINGULARITY_COS:
         raise SingularityError(
             f"Euler singularity: |cos(theta)| = {abs(math.cos(theta)):.3g} < {SINGULARITY_COS} "

@@ -89,6 +89,9 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     s = tuple(initial_el)
     if quaternion:
         s = el_to_quaternion_state(s, ARRAY)
+    ground = rest_on_ground_quaternion if quaternion else rest_on_ground_el
+    if p.ground_contact:  # as Vehicle.reset: a vehicle starting on or below the plane rests on it
+        s, _ = ground(s, ARRAY)
     integral = (np.zeros(n), np.zeros(n), np.zeros(n))
     control_start = np.broadcast_to(np.asarray(control_start_time, dtype=float), (n,))
     steps = max(1, math.ceil(stop_time / p.h - 1e-9))
@@ -114,7 +117,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
         if quaternion:
             s = dynamics_quat.normalise(s, ARRAY)
         if p.ground_contact:
-            s, _ = (rest_on_ground_quaternion if quaternion else rest_on_ground_el)(s, ARRAY)
+            s, _ = ground(s, ARRAY)
         t = stop_time if i == steps - 1 else t + h
     el = quaternion_to_el_state(s, ARRAY) if quaternion else s
     return np.array(el)

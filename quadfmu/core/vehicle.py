@@ -51,12 +51,16 @@ class Inputs:
         """Raise InputError naming the first bad input."""
         if self.mode not in MODES:
             raise InputError("mode", self.mode, f"must be one of {MODES}")
-        groups = (("omega", self.omega), ("eta_ref", self.eta_ref), ("position_ref", self.position_ref),
-                  ("efficiency", self.efficiency), ("thrust_ref", (self.thrust_ref,)))
-        for name, values in groups:
-            for i, v in enumerate(values):
-                if not math.isfinite(v):
-                    raise InputError(f"{name}[{i}]", v)
+        named = (
+            *zip(("omega1", "omega2", "omega3", "omega4"), self.omega),
+            *zip(("phi_ref", "theta_ref", "psi_ref"), self.eta_ref),
+            *zip(("x_ref", "y_ref", "z_ref"), self.position_ref),
+            *zip(("efficiency1", "efficiency2", "efficiency3", "efficiency4"), self.efficiency),
+            ("thrust_ref", self.thrust_ref),
+        )
+        for name, v in named:
+            if not math.isfinite(v):
+                raise InputError(name, v)
         for i, w in enumerate(self.omega):
             if w < 0.0:
                 raise InputError(f"omega{i + 1}", w, "rotor speed commands must be >= 0")
@@ -121,6 +125,7 @@ class Vehicle:
         self.omega_applied = (0.0, 0.0, 0.0, 0.0)
         self.wrench = (0.0, 0.0, 0.0, 0.0)
         self.landed = False
+        self.held = None  # last controller command ((w1..w4), saturated), held between samples
         if self.params.ground_contact:
             self._ground()
 
@@ -130,6 +135,7 @@ class Vehicle:
             "state": list(self.state), "t": self.t, "steps": self.steps, "integral": list(self.integral),
             "rk45_h": self.rk45_h, "saturated": self.saturated, "omega_applied": list(self.omega_applied),
             "wrench": list(self.wrench), "landed": self.landed,
+            "held": None if self.held is None else [list(self.held[0]), self.held[1]],
         }
 
     def restore(self, snap: dict) -> None:
@@ -143,6 +149,8 @@ class Vehicle:
         self.omega_applied = tuple(snap["omega_applied"])
         self.wrench = tuple(snap["wrench"])
         self.landed = snap["landed"]
+        held = snap["held"]
+        self.held = None if held is None else (tuple(held[0]), held[1])
 
     # --- stepping -----------------------------------------------------------------------
     def advance(self, inputs: Inputs, duration: float) -> None:
@@ -163,25 +171,53 @@ class Vehicle:
             raise
 
     def _advance(self, inputs: Inputs, duration: float) -> None:
-        h = self.params.h
+        # Internal steps sit on the grid start_time + n h whatever the host's communication step,
+        # so results do not depend on it when communication points are multiples of h. A point
+        # off the grid gets a shortened step to it, and the next call steps back onto the grid.
+        p = self.params
+        h = p.h
         end = self.t + duration
-        n = max(1, math.ceil(duration / h - 1e-9)) if duration > 0.0 else 0
+        slack = 1e-9 * h
         saturated = False
-        for i in range(n):
-            step = h if i < n - 1 else end - self.t
-            if abs(step - h) <= 1e-9 * h:
-                step = h
-            saturated |= self._substep(inputs, step)
-            self.t = end if i == n - 1 else self.t + step
+        while end - self.t > slack:
+            open_loop = inputs.mode == 0 or self.t < self.control_start_time - slack
+            if p.integrator == 4 and open_loop:
+                # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
+                target = end if inputs.mode == 0 else min(end, self.control_start_time)
+                saturated |= self._substep(inputs, target - self.t)
+                self.t = target
+                self.steps = int((self.t - self.start_time) / h + 1e-9)
+                continue
+            grid = self.start_time + (self.steps + 1) * h
+            if grid <= end + slack:
+                saturated |= self._substep(inputs, grid - self.t)
+                self.t, self.steps = grid, self.steps + 1
+            else:
+                saturated |= self._substep(inputs, end - self.t)
+                self.t = end
         self.saturated = saturated
+
+    def set_params(self, params: Params) -> None:
+        """Change tunable parameters mid-run; the state is kept."""
+        fixed = ("formulation", "integrator", "h", "rtol", "ground_contact")
+        for name in fixed:
+            if getattr(params, name) != getattr(self.params, name):
+                raise InputError(name, getattr(params, name), "is fixed after initialisation")
+        self.params = params
+        module = dynamics_quat if self.quaternion else dynamics_el
+        self._rhs = module.make_rhs(params)
 
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
-        if inputs.mode == 0 or self.t < self.control_start_time:
+        if inputs.mode == 0 or self.t < self.control_start_time - 1e-9 * p.h:
             w1, w2, w3, w4 = inputs.omega
             w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
+            self.held = None
+        elif self.t - (self.start_time + self.steps * p.h) <= 1e-9 * p.h or self.held is None:
+            # The controller samples on the grid only; in between, its command is held.
+            (w1, w2, w3, w4), saturated = self.held = self._control(inputs, p.h)
         else:
-            (w1, w2, w3, w4), saturated = self._control(inputs, h)
+            (w1, w2, w3, w4), saturated = self.held
         e1, e2, e3, e4 = inputs.efficiency
         wrench = rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b)
         self.omega_applied = (w1, w2, w3, w4)
@@ -191,12 +227,12 @@ class Vehicle:
             s = self._fixed_step(self._rhs, s, wrench, h)
         elif p.integrator == 2:
             s = semi_implicit_euler_step(self._rhs, s, wrench, h, *self._slots)
-        else:
+        elif h > 0.0:
             s, self.rk45_h, _, _ = rk45_advance(self._rhs, s, wrench, h, self.rk45_h, p.h, p.rtol)
         if self.quaternion:
             s = dynamics_quat.normalise(s)
         else:
-            check_euler_regular(s[7])
+            check_euler_regular(s[7], self.state[7])
         self.state = s
         if p.ground_contact:
             self._ground()

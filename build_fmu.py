@@ -1,0 +1,8 @@
+"""Build quad.fmu (and, with --gateway, mavlink_gateway.fmu): `python build_fmu.py [-o PATH]`."""
+
+import sys
+
+from quadfmu.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["build", *sys.argv[1:]]))

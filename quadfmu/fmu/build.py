@@ -1,0 +1,216 @@
+"""Build FMUs with pythonfmu and make their modelDescription.xml complete and valid.
+
+pythonfmu writes no units, leaves ModelStructure incomplete and draws a new GUID each build; the
+builder writes the whole modelDescription.xml from the variable table instead. The model's code
+travels in the FMU's resources as a private package `_<model>_<tag>` (tag: hash of the build
+inputs), so an FMU never collides with an installed quadfmu, nor with another build of itself,
+in one Python process (pythonfmu imports slaves through the host's sys.modules).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import tempfile
+import uuid
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import pythonfmu
+from pythonfmu.builder import FmuBuilder
+
+from .variables import QUAD_VARIABLES, UNITS, Var
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # quadfmu/
+REPO_ROOT = PACKAGE_ROOT.parent
+
+
+@dataclass
+class FmuSpec:
+    """What one FMU is made of."""
+
+    model_identifier: str
+    description: str
+    variables: tuple[Var, ...]
+    slave_source: Path  # the slave's module; becomes the FMU's entry-point script
+    slave_package: str  # the package it belongs to, inside the vendored copy (for its relative imports)
+    sources: tuple[tuple[Path, str], ...]  # (file or folder, path inside the vendored package)
+    default_experiment: dict = field(default_factory=dict)
+    documentation: Callable[[Path], None] | None = None  # writes files into the given folder
+
+
+def quad_spec() -> FmuSpec:
+    """quad.fmu: the physics core and its slave."""
+    from .documentation import write_quad_documentation
+
+    fmu = PACKAGE_ROOT / "fmu"
+    return FmuSpec(
+        model_identifier="quad",
+        description="Quadcopter of Coleman (2022), corrected: Euler-Lagrange or quaternion dynamics, "
+                    "attitude PID with hover thrust, position hold; FMI 2.0 Co-Simulation",
+        variables=QUAD_VARIABLES,
+        slave_source=fmu / "slave.py",
+        slave_package="fmu",
+        sources=(
+            (PACKAGE_ROOT / "core", "core"),
+            (fmu / "__init__.py", "fmu/__init__.py"),
+            (fmu / "adapter.py", "fmu/adapter.py"),
+            (fmu / "variables.py", "fmu/variables.py"),
+        ),
+        default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.01"},
+        documentation=write_quad_documentation,
+    )
+
+
+def _source_files(spec: FmuSpec):
+    for src, dest in spec.sources:
+        if src.is_dir():
+            for f in sorted(src.rglob("*.py")):
+                yield f, f"{dest}/{f.relative_to(src).as_posix()}"
+        else:
+            yield src, dest
+
+
+def build_tag(spec: FmuSpec) -> str:
+    """Hash of everything that determines the FMU: sources, variable table, pythonfmu version."""
+    digest = hashlib.sha256()
+    digest.update(pythonfmu.__version__.encode())
+    digest.update(repr(spec.variables).encode())
+    digest.update(repr(spec.default_experiment).encode())
+    digest.update(spec.slave_source.read_bytes())
+    for f, dest in _source_files(spec):
+        digest.update(dest.encode())
+        digest.update(f.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def build_fmu(spec: FmuSpec, dest: Path) -> Path:
+    """Write the FMU to `dest` (a .fmu path); returns it."""
+    dest = Path(dest)
+    tag = build_tag(spec)
+    package = f"_{spec.model_identifier}_{tag}"
+    with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
+        tmp = Path(tmp)
+        pkg = tmp / package
+        for f, rel in _source_files(spec):
+            target = pkg / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(f, target)
+        (pkg / "__init__.py").write_text(f'"""Private copy of the {spec.model_identifier} model code."""\n')
+        script = tmp / f"{spec.model_identifier}_{tag}.py"
+        script.write_text(entry_point_script(spec.slave_source.read_text(), package, spec.slave_package))
+        raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg])
+        docs = tmp / "documentation"
+        docs.mkdir()
+        if spec.documentation is not None:
+            spec.documentation(docs)
+        xml = model_description(spec, tag)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        partial = dest.with_suffix(".fmu.part")
+        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                if item.filename == "modelDescription.xml" or "__pycache__" in item.filename:
+                    continue
+                zout.writestr(item.filename, zin.read(item.filename))
+            zout.writestr("modelDescription.xml", xml)
+            for f in sorted(docs.rglob("*")):
+                if f.is_file():
+                    zout.write(f, f"documentation/{f.relative_to(docs).as_posix()}")
+        partial.replace(dest)
+    return dest
+
+
+def entry_point_script(source: str, package: str, slave_package: str) -> str:
+    """The slave module with its relative imports made absolute into the vendored package.
+
+    pythonfmu's loader re-executes the entry-point script on each instantiation and only works
+    reliably when the slave class is defined in that script itself (a class merely imported
+    there is lost on the second instantiation in a process), so the slave's own source is it.
+    """
+    parent = f"{package}.{slave_package}".rsplit(".", 1)[0]
+    source = re.sub(r"^from \.\.(\w)", rf"from {parent}.\1", source, flags=re.M)
+    return re.sub(r"^from \.(\w)", rf"from {package}.{slave_package}.\1", source, flags=re.M)
+
+
+def model_description(spec: FmuSpec, tag: str) -> bytes:
+    """A complete FMI 2.0 modelDescription.xml for the spec's variable table."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0",
+        "modelName": spec.model_identifier,
+        "guid": "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"quadfmu/{spec.model_identifier}/{tag}")) + "}",
+        "description": spec.description,
+        "generationTool": f"quadfmu build (PythonFMU {pythonfmu.__version__})",
+        "version": tag,
+        "variableNamingConvention": "structured",
+        "numberOfEventIndicators": "0",
+    })
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": spec.model_identifier,
+        "needsExecutionTool": "true",  # a Python interpreter with numpy (see README)
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    })
+    used = sorted({v.unit for v in spec.variables if v.unit})
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in used:
+        unit = ET.SubElement(units, "Unit", {"name": name})
+        base = dict(UNITS[name])
+        factor = base.pop("factor", None)
+        attrib = {k: str(e) for k, e in base.items()}
+        if factor is not None:
+            attrib["factor"] = repr(factor)
+        ET.SubElement(unit, "BaseUnit", attrib)
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in (("logStatusWarning", "warnings"), ("logStatusError", "errors, with their reason"),
+                       ("logAll", "everything, including error tracebacks")):
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    if spec.default_experiment:
+        ET.SubElement(root, "DefaultExperiment", spec.default_experiment)
+    variables = ET.SubElement(root, "ModelVariables")
+    outputs = []
+    for index, v in enumerate(spec.variables):
+        attrib = {"name": v.name, "valueReference": str(index), "description": v.description,
+                  "causality": v.causality, "variability": v.variability}
+        if v.causality == "parameter":
+            attrib["initial"] = "exact"
+        elif v.causality == "output":
+            attrib["initial"] = "calculated"
+            outputs.append(index + 1)
+        sv = ET.SubElement(variables, "ScalarVariable", attrib)
+        type_attrib = {}
+        if v.start is not None:
+            type_attrib["start"] = _xml_value(v.start)
+        if v.type == "Real":
+            type_attrib["unit"] = v.unit or "1"
+        ET.SubElement(sv, v.type, type_attrib)
+    structure = ET.SubElement(root, "ModelStructure")
+    if outputs:
+        out = ET.SubElement(structure, "Outputs")
+        init = ET.SubElement(structure, "InitialUnknowns")
+        for i in outputs:
+            ET.SubElement(out, "Unknown", {"index": str(i)})
+            ET.SubElement(init, "Unknown", {"index": str(i)})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _xml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def build_quad(dest: Path | str = REPO_ROOT / "quad.fmu") -> Path:
+    """Build quad.fmu (default: repository root)."""
+    return build_fmu(quad_spec(), Path(dest))

@@ -1,0 +1,121 @@
+"""The quad.fmu slave: maps interface.md's variables to the physics core's Vehicle, nothing else."""
+
+from __future__ import annotations
+
+from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle
+from .adapter import TableSlave
+from .variables import QUAD_VARIABLES
+
+_PARAM_NAMES = tuple(f for f in Params.__dataclass_fields__)
+_INITIAL = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
+
+
+class QuadSlave(TableSlave):
+    """Quadcopter of Coleman (2022), corrected (physics.md), as an FMI 2.0 Co-Simulation slave."""
+
+    VARIABLES = QUAD_VARIABLES
+    MODEL_NAME = "quad"
+    description = "Quadcopter: corrected Euler-Lagrange / quaternion dynamics with attitude PID"
+    author = "quadfmu"
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.start_time = 0.0
+        self.vehicle: Vehicle | None = None
+        self.fault = ""  # why the instance cannot step; set at initialisation
+        self.params_dirty = False
+        self.cache: dict | None = None
+        self.outputs_names = {v.name for v in QUAD_VARIABLES if v.causality == "output"}
+
+    # --- variables ----------------------------------------------------------------------
+    def read(self, name):
+        if name not in self.outputs_names:
+            return self.values[name]
+        if self.cache is None:
+            vehicle = self.vehicle or self._build_vehicle()
+            self.cache = vehicle.outputs()
+        return self.cache[name]
+
+    def write(self, name, value):
+        self.values[name] = value
+        if self.initialised and self.table[name].causality == "parameter":
+            self.params_dirty = True
+        if not self.initialised:
+            self.cache = None
+
+    def _params(self) -> Params:
+        return Params(**{n: self.values[n] for n in _PARAM_NAMES})
+
+    def _build_vehicle(self) -> Vehicle:
+        v = [float(self.values[n]) for n in _INITIAL]
+        initial = InitialConditions(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
+        return Vehicle(self._params(), initial, float(self.values["control_start_time"]), self.start_time)
+
+    def _inputs(self) -> Inputs:
+        g = self.values
+        return Inputs(
+            mode=g["mode"],
+            omega=(g["omega1"], g["omega2"], g["omega3"], g["omega4"]),
+            eta_ref=(g["phi_ref"], g["theta_ref"], g["psi_ref"]),
+            thrust_ref=g["thrust_ref"],
+            position_ref=(g["x_ref"], g["y_ref"], g["z_ref"]),
+            efficiency=(g["efficiency1"], g["efficiency2"], g["efficiency3"], g["efficiency4"]),
+        )
+
+    # --- lifecycle ----------------------------------------------------------------------
+    def initialise(self) -> None:
+        self.cache = None
+        try:
+            self.vehicle = self._build_vehicle()
+            self.fault = ""
+        except QuadError as error:
+            self.vehicle = None
+            self.fault = f"invalid model setup: {error}"
+            self.log_error(self.fault)
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self.vehicle is None:
+            self.log_error(self.fault or "doStep before initialisation")
+            return False
+        if self.params_dirty:
+            try:
+                self.vehicle.set_params(self._params())
+            except QuadError as error:
+                self.log_error(f"rejected parameter change: {error}")
+                for name in _PARAM_NAMES:  # keep the parameters the model still runs with
+                    self.values[name] = getattr(self.vehicle.params, name)
+                self.params_dirty = False
+                return False
+            self.params_dirty = False
+            self.vehicle.control_start_time = float(self.values["control_start_time"])
+        try:
+            self.vehicle.advance(self._inputs(), step_size)
+        except QuadError as error:
+            self.log_error(f"doStep at t = {current_time:.6g}: {error}")
+            return False
+        finally:
+            self.cache = None
+        return True
+
+    # --- FMU state ----------------------------------------------------------------------
+    def model_state(self):
+        return {
+            "vehicle": None if self.vehicle is None else self.vehicle.snapshot(),
+            "fault": self.fault, "start_time": self.start_time,
+            "params": None if self.vehicle is None else {n: getattr(self.vehicle.params, n) for n in _PARAM_NAMES},
+            "control_start_time": None if self.vehicle is None else self.vehicle.control_start_time,
+        }
+
+    def restore_model_state(self, state) -> None:
+        self.fault = state["fault"]
+        self.start_time = state["start_time"]
+        self.cache = None
+        self.params_dirty = False
+        if state["vehicle"] is None:
+            self.vehicle = None
+            return
+        if self.vehicle is None:
+            self.vehicle = self._build_vehicle()
+        self.vehicle.set_params(Params(**state["params"]))
+        self.vehicle.control_start_time = state["control_start_time"]
+        self.vehicle.restore(state["vehicle"])

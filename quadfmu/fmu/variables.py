@@ -1,0 +1,150 @@
+"""FMU variable tables (interface.md), the single source of truth for the slave and the builder.
+
+Value references are the positions in a table, so the slave registers in table order and the
+builder writes modelDescription.xml from the same table.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Var(NamedTuple):
+    name: str
+    type: str  # Real | Integer | Boolean | String
+    causality: str  # parameter | input | output
+    variability: str  # fixed | tunable | continuous | discrete
+    unit: str | None
+    start: object
+    description: str
+
+
+# SI base-unit exponents of every unit used (FMI 2.0 UnitDefinitions/BaseUnit attributes).
+UNITS = {
+    "1": {},
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad.s": {"rad": 1, "s": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.s2": {"kg": 1, "m": 1},
+    "N.m.s2": {"kg": 1, "m": 2},
+    "kg.m2": {"kg": 1, "m": 2},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
+    "1/s3": {"s": -3},
+    "deg": {"rad": 1, "factor": 0.017453292519943295},
+}
+
+
+def _p(name, unit, start, description, variability="tunable", type_="Real"):
+    return Var(name, type_, "parameter", variability, unit, start, description)
+
+
+def _in(name, unit, start, description, type_="Real"):
+    return Var(name, type_, "input", "discrete" if type_ != "Real" else "continuous", unit, start, description)
+
+
+def _out(name, unit, description, type_="Real"):
+    return Var(name, type_, "output", "discrete" if type_ != "Real" else "continuous", unit, None, description)
+
+
+QUAD_VARIABLES: tuple[Var, ...] = (
+    # physical parameters
+    _p("m", "kg", 0.468, "mass"),
+    _p("g", "m/s2", 9.81, "gravitational acceleration"),
+    _p("l", "m", 0.225, "arm length, centre of mass to rotor hub"),
+    _p("k", "N.s2", 2.98e-6, "thrust coefficient, f = k w^2"),
+    _p("b", "N.m.s2", 1.14e-7, "rotor drag-torque coefficient, tau = b w^2"),
+    _p("Ixx", "kg.m2", 4.856e-3, "principal moment of inertia about body x"),
+    _p("Iyy", "kg.m2", 4.856e-3, "principal moment of inertia about body y"),
+    _p("Izz", "kg.m2", 8.801e-3, "principal moment of inertia about body z"),
+    _p("omega_max", "rad/s", 1000.0, "rotor speed limit; speeds clamp to [0, omega_max]"),
+    # attitude PID (paper sec. 4) and position hold
+    _p("kp", "1/s2", 8.0, "attitude PID proportional gain (per axis)"),
+    _p("ki", "1/s3", 5.5, "attitude PID integral gain (per axis)"),
+    _p("kd", "1/s", 4.0, "attitude PID derivative gain (per axis)"),
+    _p("i_limit", "rad.s", 1.0, "anti-windup bound on the integral of the attitude error"),
+    _p("kp_xy", "1/s2", 0.4, "position hold: horizontal proportional gain"),
+    _p("kd_xy", "1/s", 1.0, "position hold: horizontal derivative gain"),
+    _p("kp_z", "1/s2", 4.0, "position hold: vertical proportional gain"),
+    _p("kd_z", "1/s", 3.0, "position hold: vertical derivative gain"),
+    _p("max_tilt", "rad", 0.35, "position hold: largest tilt it commands"),
+    # initial conditions
+    _p("x0", "m", 0.0, "initial x (east)", "fixed"),
+    _p("y0", "m", 0.0, "initial y (north)", "fixed"),
+    _p("z0", "m", 0.0, "initial z (up)", "fixed"),
+    _p("vx0", "m/s", 0.0, "initial x velocity", "fixed"),
+    _p("vy0", "m/s", 0.0, "initial y velocity", "fixed"),
+    _p("vz0", "m/s", 0.0, "initial z velocity", "fixed"),
+    _p("phi0", "rad", 0.0, "initial roll angle (ZYX Euler)", "fixed"),
+    _p("theta0", "rad", 0.0, "initial pitch angle (ZYX Euler)", "fixed"),
+    _p("psi0", "rad", 0.0, "initial yaw angle (ZYX Euler)", "fixed"),
+    _p("dphi0", "rad/s", 0.0, "initial roll-angle rate", "fixed"),
+    _p("dtheta0", "rad/s", 0.0, "initial pitch-angle rate", "fixed"),
+    _p("dpsi0", "rad/s", 0.0, "initial yaw-angle rate", "fixed"),
+    _p("control_start_time", "s", 0.0, "modes 1 and 2 act only from this time on; before, rotors take omega1..4"),
+    # numerics (fixed)
+    _p("formulation", None, 1, "1 = Euler-Lagrange (paper, corrected), 2 = quaternion Newton-Euler",
+       "fixed", "Integer"),
+    _p("integrator", None, 3, "1 = explicit Euler (paper), 2 = semi-implicit Euler, 3 = RK4, 4 = adaptive RK45",
+       "fixed", "Integer"),
+    _p("h", "s", 0.001, "internal fixed step and controller sample period (max step for RK45)", "fixed"),
+    _p("rtol", "1", 1e-6, "RK45 relative tolerance", "fixed"),
+    _p("ground_contact", None, False, "ground plane at z = 0 (the paper has none)", "fixed", "Boolean"),
+    # inputs
+    _in("mode", None, 1, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold", "Integer"),
+    _in("omega1", "rad/s", 0.0, "rotor 1 speed command (mode 0, and before control_start_time)"),
+    _in("omega2", "rad/s", 0.0, "rotor 2 speed command"),
+    _in("omega3", "rad/s", 0.0, "rotor 3 speed command"),
+    _in("omega4", "rad/s", 0.0, "rotor 4 speed command"),
+    _in("phi_ref", "rad", 0.0, "roll setpoint (mode 1)"),
+    _in("theta_ref", "rad", 0.0, "pitch setpoint (mode 1)"),
+    _in("psi_ref", "rad", 0.0, "yaw setpoint (modes 1 and 2)"),
+    _in("thrust_ref", "N", 0.0, "collective thrust (mode 1); 0 = hold the weight, m g / (c_th c_ph)"),
+    _in("x_ref", "m", 0.0, "x setpoint (mode 2)"),
+    _in("y_ref", "m", 0.0, "y setpoint (mode 2)"),
+    _in("z_ref", "m", 0.0, "z setpoint (mode 2)"),
+    _in("efficiency1", "1", 1.0, "rotor 1 thrust and drag factor (fault injection)"),
+    _in("efficiency2", "1", 1.0, "rotor 2 thrust and drag factor"),
+    _in("efficiency3", "1", 1.0, "rotor 3 thrust and drag factor"),
+    _in("efficiency4", "1", 1.0, "rotor 4 thrust and drag factor"),
+    # outputs
+    _out("x", "m", "position x (east, ENU)"),
+    _out("y", "m", "position y (north)"),
+    _out("z", "m", "position z (up)"),
+    _out("vx", "m/s", "velocity x"),
+    _out("vy", "m/s", "velocity y"),
+    _out("vz", "m/s", "velocity z"),
+    _out("phi", "rad", "roll angle (ZYX Euler, FLU body in ENU)"),
+    _out("theta", "rad", "pitch angle"),
+    _out("psi", "rad", "yaw angle"),
+    _out("dphi", "rad/s", "roll-angle rate"),
+    _out("dtheta", "rad/s", "pitch-angle rate"),
+    _out("dpsi", "rad/s", "yaw-angle rate"),
+    _out("p", "rad/s", "body rate about body x (FLU)"),
+    _out("q", "rad/s", "body rate about body y (FLU)"),
+    _out("r", "rad/s", "body rate about body z (FLU)"),
+    _out("qw", "1", "attitude quaternion w (body -> inertial)"),
+    _out("qx", "1", "attitude quaternion x"),
+    _out("qy", "1", "attitude quaternion y"),
+    _out("qz", "1", "attitude quaternion z"),
+    _out("omega1_out", "rad/s", "rotor 1 speed actually applied"),
+    _out("omega2_out", "rad/s", "rotor 2 speed actually applied"),
+    _out("omega3_out", "rad/s", "rotor 3 speed actually applied"),
+    _out("omega4_out", "rad/s", "rotor 4 speed actually applied"),
+    _out("thrust", "N", "total thrust along body z"),
+    _out("tau_x", "N.m", "body torque about x"),
+    _out("tau_y", "N.m", "body torque about y"),
+    _out("tau_z", "N.m", "body torque about z"),
+    *(_out(f"rotor{i}_{a}", "m", f"rotor {i} hub position {a} (inertial)") for i in range(1, 5) for a in "xyz"),
+    _out("energy", "J", "total mechanical energy (kinetic + potential)"),
+    _out("saturated", None, "a rotor command was clamped during the last step", "Boolean"),
+    _out("landed", None, "resting on the ground plane", "Boolean"),
+)
