@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from functools import cache
 
+from .errors import DivergenceError
+
 
 def _unrolled(name: str, n: int, body: list[str]) -> object:
     """Compile one fixed-step kernel for states of n entries from the lines in body."""
@@ -113,7 +115,7 @@ def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=10000
     k1 = f(y, u)
     while span - t > 1e-15 * max(1.0, span):
         if n_ok + n_bad >= max_steps:
-            raise ArithmeticError(f"RK45 needed more than {max_steps} steps")
+            raise DivergenceError(f"RK45 needed more than {max_steps} steps (stiff or singular)")
         last = h >= span - t
         step = span - t if last else h
         y_new, k7, err = _dopri_try(f, y, u, step, k1)
@@ -135,5 +137,5 @@ def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=10000
             n_bad += 1
             h = step * factor
             if h < 1e-14 * max(1.0, span):
-                raise ArithmeticError("RK45 step size underflow")
+                raise DivergenceError("RK45 step size underflow (stiff or singular)")
     return y, h, n_ok, n_bad

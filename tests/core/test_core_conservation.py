@@ -31,12 +31,12 @@ def invariants(p, o):
     return 0.5 * omega @ inertia @ omega, B @ inertia @ omega
 
 
-@pytest.mark.parametrize(("formulation", "initial", "theta_bound"), [
-    (1, REGULAR_TUMBLE, math.radians(60)),
-    (2, REGULAR_TUMBLE, math.radians(60)),
-    (2, HARD_TUMBLE, math.radians(90)),
+@pytest.mark.parametrize(("formulation", "initial", "theta_range"), [
+    (1, REGULAR_TUMBLE, (math.radians(35), math.radians(60))),
+    (2, REGULAR_TUMBLE, (math.radians(35), math.radians(60))),
+    (2, HARD_TUMBLE, (math.radians(80), math.radians(90))),
 ])
-def test_torque_free_tumble_conserves_energy_and_angular_momentum(formulation, initial, theta_bound):
+def test_torque_free_tumble_conserves_energy_and_angular_momentum(formulation, initial, theta_range):
     p = Params(g=0.0, formulation=formulation, integrator=3, h=1e-3)
     v = Vehicle(p, initial)
     e0, l0 = invariants(p, v.outputs())
@@ -48,11 +48,10 @@ def test_torque_free_tumble_conserves_energy_and_angular_momentum(formulation, i
         worst_e = max(worst_e, abs(e - e0) / e0)
         worst_l = max(worst_l, np.linalg.norm(angular_momentum - l0) / np.linalg.norm(l0))
         theta_max = max(theta_max, abs(o["theta"]))
-    assert theta_max < theta_bound, math.degrees(theta_max)
+    # it tumbled (theta swung far) and, for EL, stayed regular
+    assert theta_range[0] < theta_max < theta_range[1], math.degrees(theta_max)
     assert worst_e <= DRIFT_TOL, worst_e
     assert worst_l <= DRIFT_TOL, worst_l
-    # it tumbled: the attitude moved a lot (not a trivially resting body)
-    assert abs(v.outputs()["psi"] - 0.3) > 0.5 or theta_max > 0.5
 
 
 @pytest.mark.parametrize("formulation", [1, 2])
