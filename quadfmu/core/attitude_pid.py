@@ -10,7 +10,7 @@ saturates (anti-windup).
 from __future__ import annotations
 
 from .backend import SCALAR
-from .coriolis import coriolis_entries, coriolis_times_rates, torque_for_euler_acceleration
+from .coriolis import coriolis_product, torque_for_euler_acceleration
 from .frames import wrap_angle
 from .mixer import rotor_speeds_for_wrench
 from .params import Params
@@ -43,8 +43,7 @@ def attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p: Params, h, 
     u2 = kp * e2 + ki * i2 - kd * dps
     sph, cph = xm.sin(ph), xm.cos(ph)
     sth, cth = xm.sin(th), xm.cos(th)
-    c = coriolis_entries(sph, cph, sth, cth, dph, dth, dps, p.Ixx, p.Iyy, p.Izz)
-    c_eta_dot = coriolis_times_rates(c, dph, dth, dps)
+    c_eta_dot = coriolis_product(sph, cph, sth, cth, dph, dth, dps, dph, dth, dps, p.Ixx, p.Iyy, p.Izz)
     tx, ty, tz = torque_for_euler_acceleration(sph, cph, sth, cth, u0, u1, u2, c_eta_dot, p.Ixx, p.Iyy, p.Izz)
     thrust = xm.where(thrust_ref > 0.0, thrust_ref, p.m * p.g / xm.maximum(cth * cph, MIN_TILT_COSINE))
     w1, w2, w3, w4, saturated = rotor_speeds_for_wrench(thrust, tx, ty, tz, p.k, p.l, p.b, p.omega_max, xm)

@@ -1,4 +1,4 @@
-"""Rotational Euler-Lagrange terms: J = W^T I W, the appendix Coriolis matrix, W^T tau.
+"""Rotational Euler-Lagrange terms: J = W^T I W and the appendix Coriolis matrix.
 
 The appendix matrix (Nakano/Luukkonen) is right for the corrected W once read as in physics.md
 erratum 3: the third row is c31, c32, c33 and c32's duplicated line counts once.
@@ -10,8 +10,11 @@ from __future__ import annotations
 from .backend import SCALAR
 
 
-def coriolis_entries(sph, cph, sth, cth, dphi, dtheta, dpsi, Ixx, Iyy, Izz):
-    """The nine entries (c11, c12, ..., c33) of the appendix C(eta, eta_dot)."""
+def coriolis_product(sph, cph, sth, cth, dphi, dtheta, dpsi, x0, x1, x2, Ixx, Iyy, Izz):
+    """C(eta, eta_dot) x for the appendix Coriolis matrix; with x = eta_dot, the term C eta_dot.
+
+    The entries are written once, here, with their shared subexpressions; c11 = 0, c21 = -c12.
+    """
     a = Iyy - Izz
     cs = cph * sph
     sph2, cph2 = sph * sph, cph * cph
@@ -25,14 +28,15 @@ def coriolis_entries(sph, cph, sth, cth, dphi, dtheta, dpsi, Ixx, Iyy, Izz):
     c31 = -c13 - Ixx * dtheta * cth
     c32 = -a * (dtheta * cs * sth + dphi * diff * cth) - c23
     c33 = a * dphi * cs * cth2 + dtheta * cth * sth * mix
-    return 0.0, c12, c13, -c12, c22, c23, c31, c32, c33
+    return c12 * x1 + c13 * x2, -c12 * x0 + c22 * x1 + c23 * x2, c31 * x0 + c32 * x1 + c33 * x2
 
 
 def coriolis_matrix(phi, theta, dphi, dtheta, dpsi, Ixx, Iyy, Izz, xm=SCALAR):
-    """C(eta, eta_dot) as a nested tuple."""
-    c = coriolis_entries(xm.sin(phi), xm.cos(phi), xm.sin(theta), xm.cos(theta),
-                         dphi, dtheta, dpsi, Ixx, Iyy, Izz)
-    return (c[0:3], c[3:6], c[6:9])
+    """C(eta, eta_dot) as a nested tuple (its columns are C times the unit vectors)."""
+    sc = (xm.sin(phi), xm.cos(phi), xm.sin(theta), xm.cos(theta))
+    columns = [coriolis_product(*sc, dphi, dtheta, dpsi, *e, Ixx, Iyy, Izz)
+               for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+    return tuple(tuple(col[row] for col in columns) for row in range(3))
 
 
 def inertia_matrix(phi, theta, Ixx, Iyy, Izz, xm=SCALAR):
@@ -48,23 +52,6 @@ def inertia_matrix(phi, theta, Ixx, Iyy, Izz, xm=SCALAR):
     return ((j11, j12, j13), (j12, j22, j23), (j13, j23, j33))
 
 
-def generalised_torque(sph, cph, sth, cth, tau_x, tau_y, tau_z):
-    """W^T tau: body torques acting on the Euler-angle coordinates (erratum 4)."""
-    return tau_x, cph * tau_y - sph * tau_z, -sth * tau_x + sph * cth * tau_y + cph * cth * tau_z
-
-
-def solve_inertia(sph, cph, sth, cth, v0, v1, v2, Ixx, Iyy, Izz):
-    """J^-1 v using J = W^T I W: W^-1 I^-1 W^-T v, exact and without a general 3x3 solve."""
-    # y = W^-T v
-    r = (v2 + sth * v0) / cth
-    y1 = cph * v1 + sph * r
-    y2 = -sph * v1 + cph * r
-    # w = I^-1 y, then W^-1 w
-    w0, w1, w2 = v0 / Ixx, y1 / Iyy, y2 / Izz
-    dd_psi = (sph * w1 + cph * w2) / cth
-    return w0 + sth * dd_psi, cph * w1 - sph * w2, dd_psi
-
-
 def torque_for_euler_acceleration(sph, cph, sth, cth, u0, u1, u2, c_eta_dot, Ixx, Iyy, Izz):
     """Body torque giving eta_ddot = u: tau = W^-T (J u + C eta_dot) (erratum 7)."""
     # J u = W^T I W u, so W^-T J u = I W u: no inverse of J needed.
@@ -78,13 +65,4 @@ def torque_for_euler_acceleration(sph, cph, sth, cth, u0, u1, u2, c_eta_dot, Ixx
         Ixx * wu0 + c0,
         Iyy * wu1 + cph * c1 + sph * r,
         Izz * wu2 - sph * c1 + cph * r,
-    )
-
-
-def coriolis_times_rates(c, dphi, dtheta, dpsi):
-    """C eta_dot from the entries of coriolis_entries."""
-    return (
-        c[1] * dtheta + c[2] * dpsi,
-        c[3] * dphi + c[4] * dtheta + c[5] * dpsi,
-        c[6] * dphi + c[7] * dtheta + c[8] * dpsi,
     )

@@ -9,7 +9,7 @@ The wrench (T, tau_x, tau_y, tau_z) is held constant over a step.
 from __future__ import annotations
 
 from .backend import SCALAR
-from .coriolis import coriolis_entries, coriolis_times_rates, generalised_torque, solve_inertia
+from .coriolis import coriolis_product
 from .params import Params
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -35,10 +35,16 @@ def make_rhs(p: Params, xm=SCALAR):
         ax = a * (sph * sps + sth * cph * cps)
         ay = a * (sth * cph * sps - sph * cps)
         az = a * (cph * cth) - g
-        c = coriolis_entries(sph, cph, sth, cth, dph, dth, dps, Ixx, Iyy, Izz)
-        ce0, ce1, ce2 = coriolis_times_rates(c, dph, dth, dps)
-        q0, q1, q2 = generalised_torque(sph, cph, sth, cth, tx, ty, tz)
-        ddph, ddth, ddps = solve_inertia(sph, cph, sth, cth, q0 - ce0, q1 - ce1, q2 - ce2, Ixx, Iyy, Izz)
-        return (vx, vy, vz, ax, ay, az, dph, dth, dps, ddph, ddth, ddps)
+        ce0, ce1, ce2 = coriolis_product(sph, cph, sth, cth, dph, dth, dps, dph, dth, dps, Ixx, Iyy, Izz)
+        # v = W^T tau - C eta_dot: body torques as generalised forces on the Euler angles (erratum 4)
+        v0 = tx - ce0
+        v1 = cph * ty - sph * tz - ce1
+        v2 = -sth * tx + sph * cth * ty + cph * cth * tz - ce2
+        # eta_ddot = J^-1 v = W^-1 I^-1 W^-T v, exact because J = W^T I W (no general 3x3 solve)
+        r = (v2 + sth * v0) / cth
+        w1 = (cph * v1 + sph * r) / Iyy
+        w2 = (-sph * v1 + cph * r) / Izz
+        ddps = (sph * w1 + cph * w2) / cth
+        return (vx, vy, vz, ax, ay, az, dph, dth, dps, v0 / Ixx + sth * ddps, cph * w1 - sph * w2, ddps)
 
     return rhs

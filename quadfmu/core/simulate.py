@@ -70,12 +70,15 @@ def stack_params(params: Params | list[Params], n: int) -> SimpleNamespace:
 
 
 def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs: dict,
-                   stop_time: float, control_start_time=0.0) -> np.ndarray:
+                   stop_time: float, control_start_time=0.0,
+                   on_step: Callable[[float, tuple], None] | None = None) -> np.ndarray:
     """Advance N vehicles by stop_time; returns their final states in the Euler-Lagrange layout.
 
     initial_el: shape (12, N), rows as dynamics_el.STATE_NAMES. inputs: dict with keys of
     Inputs' fields (mode, omega (4, N), eta_ref (3, N), thrust_ref, position_ref (3, N),
     efficiency (4, N)); each value a scalar, a row or an (rows, N) array.
+    on_step: if given, called after every internal step as on_step(t, state) with the time
+    reached and the states in the Euler-Lagrange layout (12 arrays of N), to record trajectories.
     """
     initial_el = np.asarray(initial_el, dtype=float)
     n = initial_el.shape[1]
@@ -95,23 +98,29 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     integral = (np.zeros(n), np.zeros(n), np.zeros(n))
     control_start = np.broadcast_to(np.asarray(control_start_time, dtype=float), (n,))
     steps = max(1, math.ceil(stop_time / p.h - 1e-9))
+    hold = u["mode"] == 2
+    any_hold = bool(hold.any())
     t = 0.0
     for i in range(steps):
         h = p.h if i < steps - 1 else stop_time - t
         if abs(h - p.h) <= 1e-9 * p.h:
             h = p.h
         el = quaternion_to_el_state(s, ARRAY) if quaternion else s
-        eta, eta_dot = el[6:9], el[9:12]
-        phi_pos, theta_pos, thrust_pos = position_setpoints(el[0:3], el[3:6], eta, u["position_ref"], p, ARRAY)
-        hold = u["mode"] == 2
-        eta_ref = (np.where(hold, phi_pos, u["eta_ref"][0]), np.where(hold, theta_pos, u["eta_ref"][1]),
-                   u["eta_ref"][2])
-        thrust_ref = np.where(hold, thrust_pos, u["thrust_ref"])
-        speeds, sat_c, new_integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p, h, ARRAY)
-        *open_speeds, sat_o = clamp_rotor_speeds(*u["omega"], p.omega_max, ARRAY)
+        *open_speeds, _ = clamp_rotor_speeds(*u["omega"], p.omega_max, ARRAY)
         open_loop = (u["mode"] == 0) | (t < control_start)
-        w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
-        integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
+        if open_loop.all():  # nobody's controller is on: skip computing it
+            w = open_speeds
+        else:
+            eta, eta_dot = el[6:9], el[9:12]
+            eta_ref, thrust_ref = u["eta_ref"], u["thrust_ref"]
+            if any_hold:
+                phi_pos, theta_pos, thrust_pos = position_setpoints(el[0:3], el[3:6], eta, u["position_ref"], p,
+                                                                    ARRAY)
+                eta_ref = (np.where(hold, phi_pos, eta_ref[0]), np.where(hold, theta_pos, eta_ref[1]), eta_ref[2])
+                thrust_ref = np.where(hold, thrust_pos, thrust_ref)
+            speeds, _, new_integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p, h, ARRAY)
+            w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
+            integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
         wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b)
         s = kernel(rhs, s, wrench, h)
         if quaternion:
@@ -119,6 +128,8 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
         if p.ground_contact:
             s, _ = ground(s, ARRAY)
         t = stop_time if i == steps - 1 else t + h
+        if on_step is not None:
+            on_step(t, quaternion_to_el_state(s, ARRAY) if quaternion else s)
     el = quaternion_to_el_state(s, ARRAY) if quaternion else s
     return np.array(el)
 

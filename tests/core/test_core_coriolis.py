@@ -12,14 +12,12 @@ import sympy as sp
 from quadfmu.core import Params
 from quadfmu.core.backend import ARRAY
 from quadfmu.core.coriolis import (
-    coriolis_entries,
     coriolis_matrix,
-    coriolis_times_rates,
-    generalised_torque,
+    coriolis_product,
     inertia_matrix,
-    solve_inertia,
     torque_for_euler_acceleration,
 )
+from quadfmu.core.dynamics_el import make_rhs
 from quadfmu.core.frames import body_rates, euler_rate_matrix, euler_rates, rotation_matrix
 
 SYM = SimpleNamespace(sin=sp.sin, cos=sp.cos)  # lets the core's formulas run on sympy symbols
@@ -90,10 +88,10 @@ def test_j_dot_minus_2c_is_skew_numerically():
         C = np.array(coriolis_matrix(eta[0], eta[1], *eta_dot, p.Ixx, p.Iyy, p.Izz))
         N = J_dot - 2.0 * C
         assert np.abs(N + N.T).max() <= SKEW_TOL * np.abs(N).max()
-        # and C eta_dot from the entries is the matrix product
-        c = coriolis_entries(math.sin(eta[0]), math.cos(eta[0]), math.sin(eta[1]), math.cos(eta[1]),
-                             *eta_dot, p.Ixx, p.Iyy, p.Izz)
-        assert np.allclose(coriolis_times_rates(c, *eta_dot), C @ eta_dot, rtol=NUM_TOL, atol=0)
+        # and the product form the kernels use is the matrix product
+        c_eta_dot = coriolis_product(math.sin(eta[0]), math.cos(eta[0]), math.sin(eta[1]), math.cos(eta[1]),
+                                     *eta_dot, *eta_dot, p.Ixx, p.Iyy, p.Izz)
+        assert np.allclose(c_eta_dot, C @ eta_dot, rtol=NUM_TOL, atol=0)
 
 
 def test_corrected_w_gives_body_rates_of_b_and_paper_w_does_not():
@@ -117,31 +115,45 @@ def test_corrected_w_gives_body_rates_of_b_and_paper_w_does_not():
 
 
 def test_generalised_torque_does_the_same_virtual_work():
+    """tau . Omega == (W^T tau) . eta_dot: W^T tau is the generalised torque (erratum 4)."""
     rng = np.random.default_rng(4)
     for eta, eta_dot in random_points(rng, 500):
         tau = rng.uniform(-1, 1, 3)
         omega = np.array(body_rates(*eta[:2], *eta_dot))
-        q = np.array(generalised_torque(math.sin(eta[0]), math.cos(eta[0]), math.sin(eta[1]), math.cos(eta[1]),
-                                        *tau))
         W = np.array(euler_rate_matrix(eta[0], eta[1]))
-        assert np.allclose(q, W.T @ tau, rtol=0, atol=1e-15)
         power = tau @ omega
-        assert abs(power - q @ eta_dot) <= NUM_TOL * np.abs(tau).max() * np.abs(omega).max() * 3
+        assert abs(power - (W.T @ tau) @ eta_dot) <= NUM_TOL * np.abs(tau).max() * np.abs(omega).max() * 3
 
 
-def test_inverse_inertia_and_torque_for_acceleration_are_exact():
-    """solve_inertia is J^-1 v; torque_for_euler_acceleration gives W^T tau = J u + C eta_dot."""
+def test_kernel_solves_j_eta_ddot_plus_c_eta_dot_equals_w_transpose_tau():
+    """The Euler-Lagrange kernel's eta_ddot satisfies J eta_ddot + C eta_dot = W^T tau exactly."""
     p = Params()
+    rhs = make_rhs(p)
+    rng = np.random.default_rng(6)
+    for eta, eta_dot in random_points(rng, 300):
+        tau = rng.uniform(-0.1, 0.1, 3)
+        state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *eta, *eta_dot)
+        eta_ddot = np.array(rhs(state, (4.0, *tau))[9:12])
+        J = np.array(inertia_matrix(eta[0], eta[1], p.Ixx, p.Iyy, p.Izz))
+        C = np.array(coriolis_matrix(eta[0], eta[1], *eta_dot, p.Ixx, p.Iyy, p.Izz))
+        W = np.array(euler_rate_matrix(eta[0], eta[1]))
+        lhs = J @ eta_ddot + C @ eta_dot
+        assert np.linalg.norm(lhs - W.T @ tau) <= 1e-11 * (np.linalg.norm(W.T @ tau) + np.linalg.norm(C @ eta_dot))
+
+
+def test_torque_for_acceleration_is_an_exact_inverse():
+    """torque_for_euler_acceleration gives W^T tau = J u + C eta_dot, and the kernel then gives u."""
+    p = Params()
+    rhs = make_rhs(p)
     rng = np.random.default_rng(5)
     for eta, eta_dot in random_points(rng, 300):
         sc = (math.sin(eta[0]), math.cos(eta[0]), math.sin(eta[1]), math.cos(eta[1]))
         J = np.array(inertia_matrix(eta[0], eta[1], p.Ixx, p.Iyy, p.Izz))
-        v = rng.uniform(-1, 1, 3)
-        x = np.array(solve_inertia(*sc, *v, p.Ixx, p.Iyy, p.Izz))
-        assert np.linalg.norm(J @ x - v) <= 1e-12 * np.linalg.norm(v)
         u = rng.uniform(-10, 10, 3)
         C = np.array(coriolis_matrix(eta[0], eta[1], *eta_dot, p.Ixx, p.Iyy, p.Izz))
-        tau = torque_for_euler_acceleration(*sc, *u, tuple(C @ eta_dot), p.Ixx, p.Iyy, p.Izz)
-        lhs = np.array(generalised_torque(*sc, *tau))
-        rhs = J @ u + C @ eta_dot
-        assert np.linalg.norm(lhs - rhs) <= 1e-12 * np.linalg.norm(rhs)
+        tau = np.array(torque_for_euler_acceleration(*sc, *u, tuple(C @ eta_dot), p.Ixx, p.Iyy, p.Izz))
+        W = np.array(euler_rate_matrix(eta[0], eta[1]))
+        rhs_side = J @ u + C @ eta_dot
+        assert np.linalg.norm(W.T @ tau - rhs_side) <= 1e-12 * np.linalg.norm(rhs_side)
+        state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *eta, *eta_dot)
+        assert np.allclose(rhs(state, (4.0, *tau))[9:12], u, rtol=0, atol=1e-10 * np.abs(u).max())
