@@ -7,9 +7,8 @@ runs fast on floats inside the FMU and vectorised on arrays for batches of vehic
 from __future__ import annotations
 
 import math
+from functools import cache
 from types import SimpleNamespace
-
-import numpy as np
 
 
 def _where_scalar(cond, a, b):
@@ -24,18 +23,25 @@ def _isfinite_all_scalar(values) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def _isfinite_all_array(values) -> bool:
-    return all(bool(np.all(np.isfinite(v))) for v in values)
-
-
 SCALAR = SimpleNamespace(
     sin=math.sin, cos=math.cos, sqrt=math.sqrt, atan2=math.atan2, asin=math.asin,
     abs=abs, where=_where_scalar, clip=_clip_scalar, maximum=max, minimum=min,
     fmod=math.fmod, all_finite=_isfinite_all_scalar, pi=math.pi,
 )
 
-ARRAY = SimpleNamespace(
-    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, asin=np.arcsin,
-    abs=np.abs, where=np.where, clip=np.clip, maximum=np.maximum, minimum=np.minimum,
-    fmod=np.fmod, all_finite=_isfinite_all_array, pi=np.pi,
-)
+@cache
+def _array_namespace() -> SimpleNamespace:
+    # numpy is imported only here, on first use: one vehicle (the FMU) needs no numpy at all.
+    import numpy as np
+
+    return SimpleNamespace(
+        sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, asin=np.arcsin,
+        abs=np.abs, where=np.where, clip=np.clip, maximum=np.maximum, minimum=np.minimum,
+        fmod=np.fmod, all_finite=lambda values: all(bool(np.all(np.isfinite(v))) for v in values), pi=np.pi,
+    )
+
+
+def __getattr__(name: str):
+    if name == "ARRAY":
+        return _array_namespace()
+    raise AttributeError(name)

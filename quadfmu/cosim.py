@@ -1,0 +1,95 @@
+"""Run a system of FMUs (an SSP system structure) on libcosim, optionally paced in real time.
+
+This is the second, independent FMI host: libcosim (the Open Simulation Platform's C++ engine)
+through libcosimpy. It loads the .ssd, applies start-value overrides, steps with a fixed
+communication step and reports the last values of every variable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+NS = 1_000_000_000
+
+
+class CosimError(RuntimeError):
+    """The system could not be loaded or stepped; the message says why."""
+
+
+@dataclass
+class SystemRun:
+    """Final values after a run: {instance: {variable: value}}, and the simulated time."""
+
+    time: float
+    values: dict[str, dict[str, object]]
+
+
+def parse_assignment(text: str) -> tuple[str, str, str]:
+    """'INSTANCE.VARIABLE=VALUE' -> (instance, variable, value text)."""
+    target, sep, value = text.partition("=")
+    instance, dot, variable = target.partition(".")
+    if not sep or not dot or not instance or not variable:
+        raise CosimError(f"bad assignment {text!r}: expected INSTANCE.VARIABLE=VALUE")
+    return instance, variable, value
+
+
+def run_system(system: Path | str, stop_time: float, step_size: float | None = None, real_time: bool = False,
+               start_values: list[str] = (), real_time_factor: float = 1.0) -> SystemRun:
+    """Load an SSP system (a .ssd file or a folder holding SystemStructure.ssd) and run it."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    system = Path(system)
+    if not system.exists():
+        raise CosimError(f"no system structure at {system}")
+    if not (math.isfinite(stop_time) and stop_time > 0):
+        raise CosimError(f"stop time {stop_time!r} must be a positive number")
+    ex = CosimExecution.from_ssp_file(str(system), None if step_size is None else int(round(step_size * NS)))
+    if ex is None:
+        raise CosimError(f"libcosim could not load {system}")
+    slaves = {info.name.decode(): info.index for info in ex.slave_infos()}
+    variables = {name: {v.name.decode(): v for v in ex.slave_variables(index)} for name, index in slaves.items()}
+    setters = {
+        CosimVariableType.REAL.value: (ex.real_initial_value, float),
+        CosimVariableType.INTEGER.value: (ex.integer_initial_value, int),
+        CosimVariableType.BOOLEAN.value: (ex.boolean_initial_value, lambda s: s.strip().lower() in ("1", "true")),
+        CosimVariableType.STRING.value: (ex.string_initial_value, str),
+    }
+    for text in start_values:
+        instance, name, value = parse_assignment(text)
+        if instance not in slaves:
+            raise CosimError(f"unknown instance {instance!r} in {text!r}; the system has {sorted(slaves)}")
+        if name not in variables[instance]:
+            raise CosimError(f"{instance} has no variable {name!r} (in {text!r})")
+        var = variables[instance][name]
+        setter, convert = setters[var.type]
+        try:
+            converted = convert(value)
+        except ValueError as error:
+            raise CosimError(f"bad value in {text!r}: {error}") from None
+        setter(slaves[instance], var.reference, converted)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    if real_time:
+        ex.real_time_simulation_enabled(True)
+        ex.real_time_factor_target(real_time_factor)
+    if not ex.simulate_until(int(round(stop_time * NS))):
+        raise CosimError(f"libcosim stopped before t = {stop_time}: a slave failed (see the FMU log)")
+    readers = {
+        CosimVariableType.REAL.value: observer.last_real_values,
+        CosimVariableType.INTEGER.value: observer.last_integer_values,
+        CosimVariableType.BOOLEAN.value: observer.last_boolean_values,
+    }
+    values: dict[str, dict[str, object]] = {}
+    for instance, index in slaves.items():
+        values[instance] = {}
+        for name, var in variables[instance].items():
+            reader = readers.get(var.type)
+            if reader is not None:
+                values[instance][name] = reader(index, [var.reference])[0]
+    return SystemRun(ex.status().current_time / NS, values)
