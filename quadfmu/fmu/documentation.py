@@ -62,8 +62,9 @@ samples once per h.</p>
 thrust m g / (cos theta cos phi) and the corrected mixer; 2 position hold around it. Errors (bad
 parameters, non-finite inputs, negative rotor commands, Euler singularity, divergence) make doStep
 return fmi2Discard with the reason logged (category logStatusError).</p>
-<p>Runs in any Python 3 host process that has numpy (fmpy, libcosimpy, or a C host that loads
-libpython first); the model's code is inside resources/.</p>
+<p>Runs in any Python 3 host process (fmpy, libcosimpy), or in a C host that loads libpython first
+(LD_PRELOAD); it needs only the Python standard library: the model's code and pythonfmu are inside
+resources/.</p>
 <h2>The paper's step response</h2>
 <p>Start at attitude (-0.8, -0.28, 0) rad with rates (-0.6, -2.4, 3.0) rad/s; the PID levels the
 vehicle within 5 s while z stays put and x/y drift.</p>
