@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from . import dynamics_el, dynamics_quat
 from .attitude_pid import attitude_control
-from .errors import DivergenceError, InputError
+from .errors import DivergenceError, InputError, SingularityError
 from .frames import (
     body_rates,
     check_euler_regular,
@@ -232,7 +232,11 @@ class Vehicle:
         if self.quaternion:
             s = dynamics_quat.normalise(s)
         else:
-            check_euler_regular(s[7], self.state[7])
+            try:
+                check_euler_regular(s[7], self.state[7])
+            except SingularityError:
+                self._check(s)  # a step that blew up is a divergence, not gimbal lock
+                raise
         self.state = s
         if p.ground_contact:
             self._ground()
@@ -254,15 +258,16 @@ class Vehicle:
         rest = rest_on_ground_quaternion if self.quaternion else rest_on_ground_el
         self.state, self.landed = rest(self.state)
 
-    def _check(self) -> None:
-        s = self.state
+    def _check(self, s: tuple | None = None) -> None:
+        s = self.state if s is None else s
         if not all(math.isfinite(v) for v in s):
-            raise DivergenceError(f"state is not finite at t = {self.t:.6g}: {s}")
+            raise DivergenceError(f"numerical divergence: state is not finite at t = {self.t:.6g}: {s}")
         if max(abs(v) for v in s[0:3]) > MAX_POSITION or max(abs(v) for v in s[3:6]) > MAX_SPEED:
-            raise DivergenceError(f"position or velocity beyond plausible bounds at t = {self.t:.6g}")
+            raise DivergenceError(f"numerical divergence: position or velocity beyond plausible bounds at "
+                                  f"t = {self.t:.6g}")
         rates = s[10:13] if self.quaternion else s[9:12]
         if max(abs(v) for v in rates) > MAX_RATE:
-            raise DivergenceError(f"angular rate beyond {MAX_RATE} rad/s at t = {self.t:.6g}")
+            raise DivergenceError(f"numerical divergence: angular rate beyond {MAX_RATE} rad/s at t = {self.t:.6g}")
 
     # --- views --------------------------------------------------------------------------
     def euler_state(self) -> tuple:

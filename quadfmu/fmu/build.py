@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import re
 import shutil
+import sys
 import tempfile
 import uuid
 import zipfile
@@ -103,7 +104,11 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
         (pkg / "__init__.py").write_text(f'"""Private copy of the {spec.model_identifier} model code."""\n')
         script = tmp / f"{spec.model_identifier}_{tag}.py"
         script.write_text(entry_point_script(spec.slave_source.read_text(), package, spec.slave_package))
-        raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg])
+        loaded = set(sys.modules)
+        try:
+            raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg])
+        finally:
+            _forget_build_imports(tmp, script.stem, package, loaded)
         docs = tmp / "documentation"
         docs.mkdir()
         if spec.documentation is not None:
@@ -122,6 +127,17 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
                     zout.write(f, f"documentation/{f.relative_to(docs).as_posix()}")
         partial.replace(dest)
     return dest
+
+
+def _forget_build_imports(folder: Path, module: str, package: str, loaded: set) -> None:
+    """Undo what pythonfmu's builder leaves in this process: the build folder on sys.path and
+    the slave module and vendored package it imported from there. Otherwise an FMU instantiated
+    later in this process would run those module objects, whose files go with the folder."""
+    while str(folder) in sys.path:
+        sys.path.remove(str(folder))
+    for name in [n for n in sys.modules if n not in loaded]:
+        if name == module or name == package or name.startswith(package + "."):
+            del sys.modules[name]
 
 
 def entry_point_script(source: str, package: str, slave_package: str) -> str:

@@ -46,10 +46,12 @@ class QuadSlave(TableSlave):
     def _params(self) -> Params:
         return Params(**{n: self.values[n] for n in _PARAM_NAMES})
 
-    def _build_vehicle(self) -> Vehicle:
+    def _build_vehicle(self, params: Params | None = None, control_start_time: float | None = None) -> Vehicle:
         v = [float(self.values[n]) for n in _INITIAL]
         initial = InitialConditions(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
-        return Vehicle(self._params(), initial, float(self.values["control_start_time"]), self.start_time)
+        if control_start_time is None:
+            control_start_time = float(self.values["control_start_time"])
+        return Vehicle(params or self._params(), initial, control_start_time, self.start_time)
 
     def _inputs(self) -> Inputs:
         g = self.values
@@ -114,8 +116,11 @@ class QuadSlave(TableSlave):
         if state["vehicle"] is None:
             self.vehicle = None
             return
-        if self.vehicle is None:
-            self.vehicle = self._build_vehicle()
-        self.vehicle.set_params(Params(**state["params"]))
-        self.vehicle.control_start_time = state["control_start_time"]
+        # A new Vehicle with the state's parameters: this instance's may differ in fixed ones
+        # (formulation, integrator, h), which set_params refuses, e.g. a state restored into
+        # another instance. A tunable change set but not yet applied stays pending.
+        params = Params(**state["params"])
+        self.vehicle = self._build_vehicle(params, state["control_start_time"])
         self.vehicle.restore(state["vehicle"])
+        self.params_dirty = (any(self.values[n] != getattr(params, n) for n in _PARAM_NAMES)
+                             or self.values["control_start_time"] != state["control_start_time"])
