@@ -38,7 +38,7 @@ RECORD = ("x", "y", "z", "phi", "theta", "psi")
 ATTITUDE = ("phi", "theta", "psi")
 TARGET_RK4, TARGET_OVERHEAD, TARGET_RK45 = 140.0, 1.2, 800.0
 RK45_RTOL = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
-RK45_H = (0.005, 0.01, 0.02, 0.05, 0.1)
+RK45_H = (0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5)
 ATTITUDE_TOL = 1e-6
 
 

@@ -93,16 +93,29 @@ _A = (
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 
 
-def _dopri_try(f, y, u, h, k1):
-    ks = [k1]
+@cache
+def dopri_kernel(n: int):
+    """One Dormand-Prince try: (f, y, u, h, k1, rtol, atol) -> (y5, k7, error norm); unrolled."""
+    y = [f"y{i}" for i in range(n)]
+    body = [f"({_names('y', n)},) = y", f"({_names('k1_', n)},) = k1"]
     for stage in range(1, 7):
-        coeffs = _A[stage]
-        yi = tuple(y[j] + h * sum(a * k[j] for a, k in zip(coeffs, ks) if a) for j in range(len(y)))
-        ks.append(f(yi, u))
-        if stage == 6:
-            y_new = yi
-    err = tuple(h * sum(e * k[j] for e, k in zip(_E, ks) if e) for j in range(len(y)))
-    return y_new, ks[6], err
+        terms = [(repr(a), f"k{j + 1}_") for j, a in enumerate(_A[stage]) if a]
+        args = ", ".join(y[i] + " + h * (" + " + ".join(f"{a} * {k}{i}" for a, k in terms) + ")" for i in range(n))
+        if stage < 6:
+            body.append(f"({_names(f'k{stage + 1}_', n)},) = f(({args},), u)")
+        else:
+            body.append(f"y_new = ({args},)")
+            body.append(f"({_names('k7_', n)},) = f(y_new, u)")
+    errors = [(repr(e), f"k{j + 1}_") for j, e in enumerate(_E) if e]
+    body.append(f"({_names('n', n)},) = y_new")
+    error = [" + ".join(f"{e} * {k}{i}" for e, k in errors) for i in range(n)]
+    body.append("scale = max((" + ", ".join(
+        f"abs(h * ({error[i]})) / (atol + rtol * max(abs(y{i}), abs(n{i})))" for i in range(n)) + "))")
+    body.append(f"return y_new, ({_names('k7_', n)},), scale")
+    src = ["def dopri_try(f, y, u, h, k1, rtol, atol):"] + ["    " + line for line in body]
+    namespace: dict = {}
+    exec("\n".join(src), namespace)  # noqa: S102 - generated from the Butcher tableau above
+    return namespace["dopri_try"]
 
 
 def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=100000):
@@ -113,16 +126,13 @@ def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=10000
     t, n_ok, n_bad = 0.0, 0, 0
     h = min(h_guess, h_max)
     k1 = f(y, u)
+    attempt = dopri_kernel(len(y))
     while span - t > 1e-15 * max(1.0, span):
         if n_ok + n_bad >= max_steps:
             raise DivergenceError(f"RK45 needed more than {max_steps} steps (stiff or singular)")
         last = h >= span - t
         step = span - t if last else h
-        y_new, k7, err = _dopri_try(f, y, u, step, k1)
-        scale = 0.0
-        for e, a, b in zip(err, y, y_new):
-            s = atol + rtol * max(abs(a), abs(b))
-            scale = max(scale, abs(e) / s)
+        y_new, k7, scale = attempt(f, y, u, step, k1, rtol, atol)
         if not math.isfinite(scale):
             scale = 1e10
         factor = 5.0 if scale == 0.0 else min(5.0, max(0.2, 0.9 * scale ** -0.2))
