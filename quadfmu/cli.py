@@ -24,6 +24,9 @@ def make_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build", help="build quad.fmu")
     build.add_argument("-o", "--output", help="FMU path or folder (default: repository root/quad.fmu)")
     build.set_defaults(func=_build)
+    from .scenarios.commands import add_commands
+
+    add_commands(sub)  # run, figures, export, list, sweep
     return parser
 
 

@@ -127,7 +127,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
             s = dynamics_quat.normalise(s, ARRAY)
         if p.ground_contact:
             s, _ = ground(s, ARRAY)
-        t = stop_time if i == steps - 1 else t + h
+        t = stop_time if i == steps - 1 else (i + 1) * p.h  # on the grid, as Vehicle: no drift
         if on_step is not None:
             on_step(t, quaternion_to_el_state(s, ARRAY) if quaternion else s)
     el = quaternion_to_el_state(s, ARRAY) if quaternion else s

@@ -1,0 +1,226 @@
+"""The `quadfmu` subcommands for scenarios and sweeps: run, figures, export, list, sweep.
+
+Thin: parse arguments, call the library, print. Bad input (an unknown scenario or variable, a
+bad --vary range, an invalid scenario file) prints one line naming the bad value and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+USAGE_ERROR = 2
+
+
+class UsageError(Exception):
+    """Bad command-line input: printed as one line, exit code 2."""
+
+
+def add_commands(sub) -> None:
+    """Register the subcommands on quadfmu's argparse subparsers."""
+    run = sub.add_parser("run", help="run a scenario through fmpy, check it, write results and the figure")
+    run.add_argument("scenario", help="a name in scenarios/ (e.g. takeoff) or a path to a .toml file")
+    run.add_argument("--output", help="result CSV (fmpy's format: time and every output)")
+    run.add_argument("--plot", help="figure PNG: rotor traces in 3D beside attitude, rates and position")
+    run.add_argument("--fmu", help="FMU to run (default: quad.fmu in the repository, built if missing or stale)")
+    run.add_argument("--write-reference", action="store_true",
+                     help="store the result as scenarios/references/NAME_ref.csv (regression reference)")
+    run.set_defaults(func=_run)
+
+    figures = sub.add_parser("figures", help="run scenarios and write their figures (default: all, into docs/)")
+    figures.add_argument("scenarios", nargs="*", help="names or paths (default: every scenario in scenarios/)")
+    figures.add_argument("--dir", default=None, help="folder for NAME.png (default: docs/ in the repository)")
+    figures.add_argument("--fmu", help="FMU to run (default: the repository's quad.fmu)")
+    figures.set_defaults(func=_figures)
+
+    export = sub.add_parser("export", help="write a scenario's fmpy input CSV and print its `fmpy simulate` command")
+    export.add_argument("scenarios", nargs="*", help="names or paths (default: every scenario in scenarios/)")
+    export.add_argument("--dir", default=None, help="folder for NAME_in.csv (default: scenarios/fmpy)")
+    export.set_defaults(func=_export)
+
+    lister = sub.add_parser("list", help="list the scenarios in scenarios/")
+    lister.set_defaults(func=_list)
+
+    sweep = sub.add_parser("sweep", help="run a scenario many times with varied parameters/inputs on Dask")
+    sweep.add_argument("scenario", help="a name in scenarios/ or a path to a .toml file")
+    sweep.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI[:N]",
+                       help="a parameter or constant input and its range, N points with the ends (default 5); "
+                            "several --vary make the full grid")
+    sweep.add_argument("--samples", type=int, help="N random draws, uniform in the ranges, instead of the grid "
+                                                    "(the ranges' own :N is then ignored)")
+    sweep.add_argument("--seed", type=int, default=0, help="random seed for --samples (default 0)")
+    sweep.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 "
+                                           "(default: start a LocalCluster)")
+    sweep.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    sweep.add_argument("--engine", choices=("fmu", "batch"), default="fmu",
+                       help="fmu: each run through quad.fmu (fmpy); batch: the vectorised core")
+    sweep.add_argument("--stop-time", type=float, help="override the scenario's stop time (s)")
+    sweep.add_argument("--timeout", type=float, help="wall-clock limit per FMU run (s): slower runs fail")
+    sweep.add_argument("--chunk", type=int, help="runs per task for --engine batch")
+    sweep.add_argument("--output", required=True, help="results file: .parquet or .csv, one row per run")
+    sweep.add_argument("--plot", help="summary PNG (default: next to --output, NAME.png)")
+    sweep.add_argument("--fmu", help="FMU to run (default: the repository's quad.fmu)")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=_sweep)
+
+
+def guarded(func):
+    """Turn the library's input errors into one-line messages and exit code 2."""
+
+    def run(args: argparse.Namespace) -> int:
+        from .design import DesignError
+        from .spec import ScenarioError
+
+        try:
+            return func(args)
+        except (UsageError, ScenarioError, DesignError, ConnectionError) as error:
+            print(f"quadfmu {args.command}: error: {error}", file=sys.stderr)
+            return USAGE_ERROR
+
+    return run
+
+
+def _fmu(args) -> Path | None:
+    if args.fmu is None:
+        return None
+    import zipfile
+
+    path = Path(args.fmu)
+    if not path.is_file():
+        raise UsageError(f"--fmu {args.fmu!r}: no such file")
+    if not zipfile.is_zipfile(path):
+        raise UsageError(f"--fmu {args.fmu!r}: not an FMU (an FMU is a zip file)")
+    return path
+
+
+def _scenarios(names: list[str]):
+    from .spec import load_scenario, scenario_names
+
+    return [load_scenario(n) for n in (names or scenario_names())]
+
+
+@guarded
+def _run(args) -> int:
+    from .host import RunError
+    from .plots import plot_scenario
+    from .references import write_reference
+    from .runner import run_scenario, write_result
+    from .spec import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    for option in ("output", "plot"):
+        value = getattr(args, option)
+        if value and Path(value).is_dir():
+            raise UsageError(f"--{option} {value!r} is a folder; give a file name")
+    try:
+        outcome = run_scenario(scenario, fmu=_fmu(args))
+    except RunError as error:
+        print(f"{scenario.name}: run failed: {error}", file=sys.stderr)
+        return 1
+    print(outcome.check)
+    print(f"({len(outcome.result)} samples, {outcome.wall_time:.2f} s)")
+    if args.output:
+        print(f"wrote {write_result(outcome.result, args.output)}")
+    if args.plot:
+        print(f"wrote {plot_scenario(outcome.result, scenario, args.plot, outcome.check)}")
+    if args.write_reference:
+        print(f"wrote {write_reference(outcome.result, scenario)}")
+    return 0 if outcome.check.passed else 1
+
+
+@guarded
+def _figures(args) -> int:
+    from ..fmu.build import REPO_ROOT
+    from .host import RunError
+    from .plots import plot_scenario
+    from .runner import default_fmu, run_scenario
+
+    folder = Path(args.dir) if args.dir else REPO_ROOT / "docs"
+    fmu = _fmu(args) or default_fmu()
+    status = 0
+    for scenario in _scenarios(args.scenarios):
+        try:
+            outcome = run_scenario(scenario, fmu=fmu)
+        except RunError as error:
+            print(f"{scenario.name}: run failed: {error}", file=sys.stderr)
+            status = 1
+            continue
+        path = plot_scenario(outcome.result, scenario, folder / f"{scenario.name}.png", outcome.check)
+        print(f"{scenario.name}: check {'PASS' if outcome.check.passed else 'FAIL'}; wrote {path}")
+        status |= 0 if outcome.check.passed else 1
+    return status
+
+
+@guarded
+def _export(args) -> int:
+    from .fmpy_cli import FMPY_DIR, fmpy_command, write_input_csv
+
+    folder = Path(args.dir) if args.dir else FMPY_DIR
+    for scenario in _scenarios(args.scenarios):
+        path = write_input_csv(scenario, folder)
+        print(f"# {scenario.name}: wrote {path}")
+        print(fmpy_command(scenario, input_file=_display(path)))
+    return 0
+
+
+def _display(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+@guarded
+def _list(args) -> int:
+    from .spec import load_scenario, scenario_names
+
+    for name in scenario_names():
+        s = load_scenario(name)
+        print(f"{name:18s} {s.description}")
+    return 0
+
+
+@guarded
+def _sweep(args) -> int:
+    from .design import design
+    from .plots import plot_sweep
+    from .spec import load_scenario
+    from .sweep import run_sweep, write_rows
+
+    scenario = load_scenario(args.scenario)
+    if args.stop_time is not None:
+        scenario = scenario.with_stop_time(args.stop_time)
+    output = Path(args.output)
+    if output.suffix.lower() not in (".parquet", ".csv"):
+        raise UsageError(f"--output {args.output!r}: the file must end in .parquet or .csv")
+    if args.samples is not None and args.samples < 1:
+        raise UsageError(f"--samples {args.samples}: must be >= 1")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be >= 1")
+    if args.scheduler and args.workers:
+        raise UsageError("--workers starts a LocalCluster; it cannot be combined with --scheduler")
+    if args.chunk is not None and args.chunk < 1:
+        raise UsageError(f"--chunk {args.chunk}: must be >= 1")
+    if args.timeout is not None and not args.timeout > 0:
+        raise UsageError(f"--timeout {args.timeout}: must be > 0")
+    if args.scheduler and not args.scheduler.startswith(("tcp://", "tls://", "ws://", "wss://", "inproc://")):
+        raise UsageError(f"--scheduler {args.scheduler!r}: expected an address like tcp://HOST:PORT")
+    runs = design(scenario, args.vary, args.samples, args.seed)
+    fmu = _fmu(args)
+    if args.engine == "fmu" and fmu is None:
+        from .runner import default_fmu
+
+        fmu = default_fmu()
+    result = run_sweep(scenario, runs, engine=args.engine, fmu=fmu, scheduler=args.scheduler,
+                       workers=args.workers, progress=not args.no_progress, chunk=args.chunk, timeout=args.timeout)
+    write_rows(result, output)
+    plot = Path(args.plot) if args.plot else output.with_suffix(".png")
+    plot_sweep(result.rows, result.varied, plot, title=f"{scenario.name} sweep ({args.engine} engine)")
+    passed = sum(1 for r in result.rows if r["status"] == "ok" and r["passed"])
+    print(f"{len(result.rows)} runs on {result.workers} worker(s) in {result.wall_time:.1f} s "
+          f"({result.runs_per_second:.1f} runs/s): {passed} passed the check, {result.n_failed} failed")
+    for row in [r for r in result.rows if r["status"] != "ok"][:5]:
+        print(f"  run {row['run']} failed: {row['error']}")
+    print(f"wrote {output} and {plot}")
+    return 0

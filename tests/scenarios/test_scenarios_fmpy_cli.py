@@ -1,0 +1,57 @@
+"""The plain fmpy command line reproduces each scenario: the README's commands run and give the
+runner's results exactly."""
+
+from __future__ import annotations
+
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadfmu.fmu.build import REPO_ROOT
+from quadfmu.scenarios import load_scenario, scenario_names
+from quadfmu.scenarios.fmpy_cli import fmpy_args, fmpy_command, value_literal
+from quadfmu.scenarios.runner import read_result
+
+README_SECTION = REPO_ROOT / "docs" / "scenarios_readme_section.md"
+
+
+def readme_commands() -> dict[str, str]:
+    """scenario name -> the `fmpy simulate` line the README gives for it."""
+    commands = {}
+    for line in README_SECTION.read_text().splitlines():
+        if line.startswith("fmpy simulate "):
+            name = line.split("--output-file ")[1].split()[0].removesuffix("_out.csv")
+            commands[name] = line
+    return commands
+
+
+def test_readme_gives_the_exact_fmpy_command_of_every_scenario():
+    commands = readme_commands()
+    for name in scenario_names():
+        assert commands.get(name) == fmpy_command(load_scenario(name)), name
+
+
+def test_start_value_literals_survive_fmpys_argument_parser():
+    assert value_literal(-0.8) == "-0.8" and value_literal(True) == "true"
+    assert float(value_literal(-1e-06)) == -1e-06 and not value_literal(-1e-06).startswith("-1e")
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_fmpy_cli_command_runs_and_matches_the_runner(scenario_runs, quad_fmu, tmp_path, name):
+    # the README's command, run in a folder that looks like the repository root
+    (tmp_path / "quad.fmu").symlink_to(quad_fmu)
+    (tmp_path / "scenarios").symlink_to(REPO_ROOT / "scenarios")
+    args = shlex.split(readme_commands()[name])
+    assert args == fmpy_args(load_scenario(name))
+    fmpy = Path(sys.executable).with_name("fmpy")
+    proc = subprocess.run([str(fmpy), *args[1:]], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    cli = read_result(tmp_path / f"{name}_out.csv")
+    runner = scenario_runs[name].result
+    assert cli.dtype.names == runner.dtype.names
+    for column in runner.dtype.names:
+        assert np.array_equal(cli[column], runner[column].astype(float)), column
