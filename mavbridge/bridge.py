@@ -1,0 +1,344 @@
+"""The bridge: vehicles (FMU host + autopilot + links + codec), one paced loop, a tlog, signals.
+
+Each vehicle steps quad.fmu at `step` against a monotonic clock; between steps the loop waits on
+the links' sockets until the next deadline and hands what arrives (a bounded amount per wake)
+to the vehicle's autopilot. Instance i (0-based) has system id sysid + i and its own ports:
+every --out port + i; the default links follow PX4 SITL (ground stations 14550, sent from local
+port 18570 + i; offboard APIs 14540 + i, sent from 14580 + i).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import resource
+import select
+import shutil
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import extract
+
+from .autopilot import Autopilot, AutopilotConfig
+from .clock import Pacer
+from .codec import Decoder, Encoder, RxCounters
+from .dialect import mavlink as M
+from .geo import PX4_SITL_HOME, Home
+from .host import FmuHost, StepFailed, default_fmu_path
+from .link import Endpoint, Link, open_link, parse_endpoint
+from .tlog import Tlog
+
+log = logging.getLogger("mavbridge")
+
+# (connection, local port of instance 0, shift the remote port per instance)
+DEFAULT_LINKS = (("udpout:127.0.0.1:14550", 18570, False), ("udpout:127.0.0.1:14540", 14580, True))
+RECEIVE_BUDGET = 64  # datagrams (or stream chunks) per link per wake-up
+MAX_STEP_FAILURES = 3  # consecutive failed FMU steps before the instance is reset
+STATS_INTERVAL = 0.5  # s wall, link statistics and load refresh
+
+
+@dataclass
+class BridgeOptions:
+    fmu: Path | None = None
+    outs: list[str] | None = None  # None: DEFAULT_LINKS
+    sysid: int = 1
+    instances: int = 1
+    first_instance: int = 0  # port offset of the first instance (several processes, one each)
+    speed: float = 1.0
+    step: float = 0.004
+    home: Home = PX4_SITL_HOME
+    tlog: Path | None = None
+    signing_key: bytes | None = None
+    duration: float | None = None  # s of simulation time, then stop
+    initial_yaw: float = 0.0  # rad, NED (0 = facing north)
+    rates: dict | None = None  # telemetry rates in Hz (None: telemetry.DEFAULT_RATES)
+    parameters: dict = field(default_factory=dict)  # FMU start values
+
+    def links_for(self, instance: int) -> list[tuple[Endpoint, int | None]]:
+        """The endpoints (and preferred local ports) of instance `instance` (0-based, absolute)."""
+        if self.outs is None:
+            out = []
+            for text, local, shift in DEFAULT_LINKS:
+                ep = parse_endpoint(text)
+                out.append((ep.shifted(instance) if shift else ep, local + instance))
+            return out
+        return [(parse_endpoint(text).shifted(instance), None) for text in self.outs]
+
+
+def vehicle_uid(sysid: int, instance: int, size: int = 8) -> bytes:
+    return hashlib.blake2b(f"quadfmu-mavbridge/{instance}/{sysid}".encode(), digest_size=size).digest()
+
+
+class Vehicle:
+    """One simulated quadrotor on its own links."""
+
+    def __init__(self, instance: int, sysid: int, fmu_path, options: BridgeOptions, unzip_dir: str | None,
+                 tlog: Tlog | None) -> None:
+        self.instance = instance
+        self.sysid = sysid
+        self.host = FmuHost(fmu_path, options.step, instance_name=f"quad_sys{sysid}", initial_yaw=options.initial_yaw,
+                            start_values=options.parameters, unzip_dir=unzip_dir)
+        config = AutopilotConfig(sysid=sysid, home=options.home, rates=options.rates,
+                                 uid=int.from_bytes(vehicle_uid(sysid, instance), "little"),
+                                 uid2=vehicle_uid(sysid, instance, 18))
+        self.state = self.host.outputs()
+        self.autopilot = Autopilot(config, self.host.parameters(), self.state)
+        self.encoder = Encoder(sysid, config.compid, options.signing_key, link_id=instance % 256)
+        self.signing_key = options.signing_key
+        self.tlog = tlog
+        self.links: list[Link] = []
+        try:
+            for endpoint, local_port in options.links_for(instance):
+                self.links.append(open_link(endpoint, local_port))
+        except OSError as error:
+            self.close()
+            raise OSError(f"vehicle {sysid}: cannot open {endpoint.text}: {error}") from error
+        self._decoders: dict = {}
+        self._failed_steps = 0
+
+    # --- receiving --------------------------------------------------------------------------
+    def _decoder(self, link: Link, key) -> Decoder:
+        d = self._decoders.get((id(link), key))
+        if d is None:
+            d = self._decoders[(id(link), key)] = Decoder(self.signing_key)
+        return d
+
+    def receive(self, link: Link, now_link: float, budget: int = RECEIVE_BUDGET) -> None:
+        ap = self.autopilot
+        for key, data in link.receive(budget):
+            decoder = self._decoder(link, key)
+            for msg in decoder.stream(data) if link.stream else decoder.datagram(data):
+                if self.tlog is not None:
+                    self.tlog.write(bytes(msg.get_msgbuf()))
+                ap.handle(msg, self.host.time, now_link)
+        self.flush()
+
+    def rx_counters(self) -> RxCounters:
+        total = RxCounters()
+        for d in self._decoders.values():
+            for name, value in d.counters.as_dict().items():
+                setattr(total, name, getattr(total, name) + value)
+        return total
+
+    # --- stepping ---------------------------------------------------------------------------
+    def tick(self, now_link: float) -> None:
+        ap = self.autopilot
+        command = ap.update(self.state, self.host.time, now_link)
+        if command.parameters:
+            ap.parameters_applied(self.host.apply_parameters(command.parameters))
+        self.host.apply_inputs(command.inputs)
+        try:
+            self.host.step()
+        except StepFailed as error:
+            log.error("vehicle %d: FMU step at t = %.3f s failed: %s", self.sysid, self.host.time, error)
+            ap.fmu_fault(str(error))
+            if self.host.failures >= MAX_STEP_FAILURES:
+                log.error("vehicle %d: resetting the FMU instance", self.sysid)
+                self._reset()
+        else:
+            self.state = self.host.outputs()
+        if ap.reboot_requested:
+            if self._reset():
+                ap.fmu_reset()
+            else:
+                ap.reboot_requested = False
+        self.flush()
+
+    def _reset(self) -> bool:
+        """A fresh FMU instance at home (fmi2Reset, else a new instance); False if neither works."""
+        try:
+            self.host.reset()
+        except Exception as error:  # noqa: BLE001 - try a new instance instead
+            log.error("vehicle %d: fmi2Reset failed (%s); instantiating anew", self.sysid, error)
+            try:
+                self.host.reinstantiate()
+            except Exception as error2:  # noqa: BLE001
+                log.error("vehicle %d: cannot instantiate the FMU again: %s", self.sysid, error2)
+                return False
+        self.state = self.host.outputs()
+        return True
+
+    def flush(self) -> None:
+        for msg in self.autopilot.take_outgoing():
+            data = self.encoder.encode(msg)
+            for link in self.links:
+                link.send(data)
+            if self.tlog is not None:
+                self.tlog.write(data)
+            if msg.get_type() == "STATUSTEXT":
+                log.info("vehicle %d: %s", self.sysid, msg.text)
+
+    def close(self) -> None:
+        for link in self.links:
+            try:
+                link.close()
+            except OSError:
+                pass
+        self.links = []
+        if self.host is not None:
+            self.host.close()
+
+
+class Bridge:
+    def __init__(self, options: BridgeOptions) -> None:
+        self.options = options
+        self.fmu_path = Path(options.fmu) if options.fmu else default_fmu_path()
+        self._unzip = extract(str(self.fmu_path))
+        self.tlog = Tlog(options.tlog) if options.tlog else None
+        self.vehicles: list[Vehicle] = []
+        self._stop = threading.Event()
+        self.running = threading.Event()
+        try:
+            for j in range(options.instances):
+                instance = options.first_instance + j
+                self.vehicles.append(Vehicle(instance, options.sysid + j, self.fmu_path, options, self._unzip,
+                                             self.tlog))
+        except BaseException:
+            self.close()
+            raise
+        self.pacer = Pacer(options.step, options.speed)
+        self.wall_start = self.wall_end = None
+        self.cpu_start = self.cpu_end = None
+        self.busy = 0.0
+        self._closed = False
+
+    # --- control ------------------------------------------------------------------------------
+    def stop(self) -> None:
+        self._stop.set()
+
+    @property
+    def sim_time(self) -> float:
+        return self.vehicles[0].host.time if self.vehicles else 0.0
+
+    def describe(self) -> list[str]:
+        lines = [f"quad.fmu: {self.fmu_path}; step {self.options.step:g} s, speed {self.options.speed:g}"]
+        for v in self.vehicles:
+            links = ", ".join(f"{lk.name} (local {lk.local[0]}:{lk.local[1]})" if hasattr(lk, "local") else lk.name
+                              for lk in v.links)
+            lines.append(f"vehicle sysid {v.sysid}: {links}")
+        return lines
+
+    def run(self, install_signals: bool = True) -> None:
+        """Run until stop(), SIGINT/SIGTERM or the duration; then shut down cleanly."""
+        previous = {}
+        if install_signals and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, lambda *_: self.stop())
+        try:
+            self._loop()
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            self.close()
+
+    # --- the loop -----------------------------------------------------------------------------
+    def _fds(self):
+        fds, polled = {}, []
+        for v in self.vehicles:
+            for link in v.links:
+                numbers = link.filenos()
+                if not numbers:
+                    polled.append((v, link))
+                for fd in numbers:
+                    fds[fd] = (v, link)
+        return fds, polled
+
+    def _poll(self, timeout: float) -> None:
+        fds, polled = self._fds()
+        if polled:
+            timeout = min(timeout, 0.001)
+        try:
+            ready, _, _ = select.select(list(fds), [], [], max(timeout, 0.0))
+        except (InterruptedError, ValueError, OSError):
+            ready = []
+        if not ready and not polled:
+            return
+        t0 = time.monotonic()
+        seen = set()
+        for fd in ready:
+            v, link = fds[fd]
+            if id(link) not in seen:
+                seen.add(id(link))
+                v.receive(link, t0)
+        for v, link in polled:
+            v.receive(link, t0)
+        self.busy += time.monotonic() - t0
+
+    def _loop(self) -> None:
+        pacer = self.pacer
+        duration = self.options.duration
+        self.wall_start = time.monotonic()
+        self.cpu_start = time.process_time()
+        pacer.restart()
+        self.running.set()
+        next_stats = 0.0
+        window_busy, window_start = 0.0, self.wall_start
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if not pacer.due(now):
+                self._poll(pacer.deadline() - now)
+                continue
+            for v in self.vehicles:
+                v.tick(now)
+            pacer.stepped(now)
+            if pacer.speed == 0:
+                self._poll(0.0)
+            end = time.monotonic()
+            self.busy += end - now
+            if duration is not None and self.sim_time >= duration - 1e-9:
+                while not self._stop.is_set() and not pacer.due(time.monotonic()):  # the last step's interval
+                    self._poll(pacer.deadline() - time.monotonic())
+                break
+            if end >= next_stats:
+                next_stats = end + STATS_INTERVAL
+                load = (self.busy - window_busy) / max(end - window_start, 1e-9)
+                window_busy, window_start = self.busy, end
+                for v in self.vehicles:
+                    stats = v.rx_counters().as_dict()
+                    v.autopilot.link_stats = stats
+                    v.autopilot.load = min(load, 1.0)
+                if self.tlog is not None:
+                    self.tlog.tick()
+        self.wall_end = time.monotonic()
+        self.cpu_end = time.process_time()
+        for v in self.vehicles:
+            v.autopilot.notify(M.MAV_SEVERITY_NOTICE, "mavbridge shutting down")
+            v.flush()
+
+    # --- results ------------------------------------------------------------------------------
+    def stats(self) -> dict:
+        wall_end = self.wall_end or time.monotonic()
+        cpu_end = self.cpu_end or time.process_time()
+        wall = wall_end - (self.wall_start or wall_end)
+        p50, p99, pmax = self.pacer.lateness_percentiles(50, 99, 100)
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        return {
+            "sim_time": self.sim_time,
+            "wall_time": wall,
+            "steps": self.pacer.n,
+            "real_time_factor": self.sim_time / wall if wall > 0 else math.nan,
+            "lateness_p50_ms": p50 * 1e3,
+            "lateness_p99_ms": p99 * 1e3,
+            "lateness_max_ms": pmax * 1e3,
+            "resyncs": self.pacer.resyncs,
+            "cpu_time": cpu_end - (self.cpu_start or cpu_end),
+            "cpu_share": (cpu_end - (self.cpu_start or cpu_end)) / wall if wall > 0 else math.nan,
+            "busy_share": self.busy / wall if wall > 0 else math.nan,
+            "max_rss_kb": usage.ru_maxrss,
+            "vehicles": [{"sysid": v.sysid, "rx": v.rx_counters().as_dict(), **v.autopilot.counters,
+                          "commands_acted": v.autopilot.commands.acted} for v in self.vehicles],
+        }
+
+    def close(self) -> None:
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
+        for v in self.vehicles:
+            v.close()
+        if self.tlog is not None:
+            self.tlog.close()
+        shutil.rmtree(self._unzip, ignore_errors=True)

@@ -1,0 +1,160 @@
+"""`mavbridge`: fly quad.fmu from a ground station. A thin layer over mavbridge.bridge.
+
+    mavbridge [--fmu quad.fmu] [--out udpout:127.0.0.1:14550 ...] [--sysid 1] [--instances N]
+              [--speed 1.0] [--step 0.004] [--home LAT,LON,ALT] [--tlog PATH] [--signing-key HEX]
+
+Bad values end with a message naming the value and exit code 2. Ctrl-C or SIGTERM shut down
+cleanly (sockets closed, tlog complete).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from pathlib import Path
+
+from .codec import parse_signing_key
+from .geo import PX4_SITL_HOME, Home
+from .link import parse_endpoint
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{what} {text!r} is not finite")
+    return v
+
+
+def _speed(text: str) -> float:
+    v = _number(text, "speed")
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"speed {text!r} must be >= 0 (0 = as fast as possible)")
+    return v
+
+
+def _step(text: str) -> float:
+    v = _number(text, "step")
+    if not 0 < v <= 1.0:
+        raise argparse.ArgumentTypeError(f"step {text!r} must be in (0, 1] s")
+    return v
+
+
+def _duration(text: str) -> float:
+    v = _number(text, "duration")
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"duration {text!r} must be > 0")
+    return v
+
+
+def _int_in(lo: int, hi: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} {text!r} is not an integer") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{what} {text!r} must be in {lo}..{hi}")
+        return v
+    return parse
+
+
+def _home(text: str) -> Home:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"home {text!r} must be LAT,LON,ALT")
+    lat, lon, alt = (_number(p, "home") for p in parts)
+    if not -90 <= lat <= 90:
+        raise argparse.ArgumentTypeError(f"home latitude {parts[0]!r} must be in [-90, 90]")
+    if not -180 <= lon <= 180:
+        raise argparse.ArgumentTypeError(f"home longitude {parts[1]!r} must be in [-180, 180]")
+    return Home(lat, lon, alt)
+
+
+def _out(text: str) -> str:
+    try:
+        parse_endpoint(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def _key(text: str) -> bytes:
+    try:
+        return parse_signing_key(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _fmu(text: str) -> Path:
+    p = Path(text)
+    if not p.is_file():
+        raise argparse.ArgumentTypeError(f"FMU {text!r} does not exist")
+    return p
+
+
+def make_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="mavbridge", description="Fly quad.fmu from QGroundControl, MAVProxy or MAVSDK.")
+    p.add_argument("--fmu", type=_fmu, help="quad.fmu to fly (default: build or find one)")
+    p.add_argument("--out", type=_out, action="append", metavar="CONNECTION",
+                   help="pymavlink connection string, repeatable (default: udpout:127.0.0.1:14550 for ground "
+                        "stations and udpout:127.0.0.1:14540 for offboard APIs); instance i uses each --out port "
+                        "+ i (the default ground-station link stays on 14550, as in PX4 SITL)")
+    p.add_argument("--sysid", type=_int_in(1, 254, "sysid"),
+                   help="system id of the first vehicle (default: 1 + --first-instance)")
+    p.add_argument("--instances", type=_int_in(1, 64, "instances"), default=1, help="number of vehicles")
+    p.add_argument("--first-instance", type=_int_in(0, 253, "first-instance"), default=0,
+                   help="instance index (port offset) of the first vehicle, to run instances in several processes")
+    p.add_argument("--speed", type=_speed, default=1.0, help="real-time factor; 0 = as fast as possible")
+    p.add_argument("--step", type=_step, default=0.004, help="FMU communication step (s)")
+    p.add_argument("--home", type=_home, default=PX4_SITL_HOME, help="home LAT,LON,ALT (deg, deg, m AMSL)")
+    p.add_argument("--tlog", type=Path,
+                   help="write a telemetry log (.tlog): every packet sent, every valid packet received")
+    p.add_argument("--signing-key", type=_key, metavar="HEX",
+                   help="MAVLink 2 signing key, 64 hex digits: sign everything, accept only signed packets")
+    p.add_argument("--duration", type=_duration, help="stop after this much simulation time (s)")
+    p.add_argument("--stats-json", type=Path, help="write run statistics (real-time factor, jitter, CPU) here at exit")
+    p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    if args.sysid is None:
+        args.sysid = 1 + args.first_instance
+    if args.sysid + args.instances - 1 > 254:
+        parser.error(f"sysid {args.sysid} with {args.instances} instances goes beyond system id 254")
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="mavbridge: %(message)s",
+                        stream=sys.stderr)
+    from .bridge import Bridge, BridgeOptions
+
+    options = BridgeOptions(fmu=args.fmu, outs=args.out, sysid=args.sysid, instances=args.instances,
+                            first_instance=args.first_instance, speed=args.speed, step=args.step, home=args.home,
+                            tlog=args.tlog, signing_key=args.signing_key, duration=args.duration)
+    try:
+        bridge = Bridge(options)
+    except (OSError, ValueError) as error:
+        print(f"mavbridge: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    log = logging.getLogger("mavbridge")
+    for line in bridge.describe():
+        log.info("%s", line)
+    bridge.run()
+    stats = bridge.stats()
+    log.info("stopped at t = %.3f s sim after %.3f s wall (real-time factor %.4f)", stats["sim_time"],
+             stats["wall_time"], stats["real_time_factor"])
+    if args.stats_json:
+        args.stats_json.write_text(json.dumps(stats, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,35 @@
+"""Local NED offsets <-> geodetic coordinates around the home position (flat earth, WGS-84 radius).
+
+Good to millimetres within a few kilometres of home, which is all a simulated quadrotor needs.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+EARTH_RADIUS = 6378137.0  # m, WGS-84 equatorial
+
+
+class Home(NamedTuple):
+    lat: float  # deg
+    lon: float  # deg
+    alt: float  # m above mean sea level
+
+
+# PX4 SITL's default home (interface.md).
+PX4_SITL_HOME = Home(47.397742, 8.545594, 488.0)
+
+
+def ned_to_geodetic(north: float, east: float, down: float, home: Home) -> tuple[float, float, float]:
+    """(lat deg, lon deg, alt m AMSL) of a point `north, east, down` metres from home."""
+    lat = home.lat + math.degrees(north / EARTH_RADIUS)
+    lon = home.lon + math.degrees(east / (EARTH_RADIUS * math.cos(math.radians(home.lat))))
+    return lat, lon, home.alt - down
+
+
+def geodetic_to_ned(lat: float, lon: float, alt: float, home: Home) -> tuple[float, float, float]:
+    """Inverse of ned_to_geodetic."""
+    north = math.radians(lat - home.lat) * EARTH_RADIUS
+    east = math.radians(lon - home.lon) * EARTH_RADIUS * math.cos(math.radians(home.lat))
+    return north, east, home.alt - alt
