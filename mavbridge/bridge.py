@@ -25,18 +25,18 @@ from fmpy import extract
 
 from .autopilot import Autopilot, AutopilotConfig
 from .clock import Pacer
-from .codec import Decoder, Encoder, RxCounters
+from .codec import RxCounters
 from .dialect import mavlink as M
 from .geo import PX4_SITL_HOME, Home
 from .host import FmuHost, StepFailed, default_fmu_path
-from .link import Endpoint, Link, open_link, parse_endpoint
+from .link import Endpoint, Link, parse_endpoint
+from .station import RECEIVE_BUDGET, Station
 from .tlog import Tlog
 
 log = logging.getLogger("mavbridge")
 
 # (connection, local port of instance 0, shift the remote port per instance)
 DEFAULT_LINKS = (("udpout:127.0.0.1:14550", 18570, False), ("udpout:127.0.0.1:14540", 14580, True))
-RECEIVE_BUDGET = 64  # datagrams (or stream chunks) per link per wake-up
 MAX_STEP_FAILURES = 3  # consecutive failed FMU steps before the instance is reset
 STATS_INTERVAL = 0.5  # s wall, link statistics and load refresh
 
@@ -74,7 +74,7 @@ def vehicle_uid(sysid: int, instance: int, size: int = 8) -> bytes:
 
 
 class Vehicle:
-    """One simulated quadrotor on its own links."""
+    """One simulated quadrotor on its own links: an FMU host and a MAVLink station."""
 
     def __init__(self, instance: int, sysid: int, fmu_path, options: BridgeOptions, unzip_dir: str | None,
                  tlog: Tlog | None) -> None:
@@ -87,42 +87,22 @@ class Vehicle:
                                  uid2=vehicle_uid(sysid, instance, 18))
         self.state = self.host.outputs()
         self.autopilot = Autopilot(config, self.host.parameters(), self.state)
-        self.encoder = Encoder(sysid, config.compid, options.signing_key, link_id=instance % 256)
-        self.signing_key = options.signing_key
-        self.tlog = tlog
-        self.links: list[Link] = []
         try:
-            for endpoint, local_port in options.links_for(instance):
-                self.links.append(open_link(endpoint, local_port))
-        except OSError as error:
-            self.close()
-            raise OSError(f"vehicle {sysid}: cannot open {endpoint.text}: {error}") from error
-        self._decoders: dict = {}
-        self._failed_steps = 0
-
-    # --- receiving --------------------------------------------------------------------------
-    def _decoder(self, link: Link, key) -> Decoder:
-        d = self._decoders.get((id(link), key))
-        if d is None:
-            d = self._decoders[(id(link), key)] = Decoder(self.signing_key)
-        return d
+            self.station = Station(self.autopilot, options.links_for(instance), options.signing_key,
+                                   link_id=instance % 256, tlog=tlog)
+        except OSError:
+            self.host.close()
+            raise
+        self.links = self.station.links
 
     def receive(self, link: Link, now_link: float, budget: int = RECEIVE_BUDGET) -> None:
-        ap = self.autopilot
-        for key, data in link.receive(budget):
-            decoder = self._decoder(link, key)
-            for msg in decoder.stream(data) if link.stream else decoder.datagram(data):
-                if self.tlog is not None:
-                    self.tlog.write(bytes(msg.get_msgbuf()))
-                ap.handle(msg, self.host.time, now_link)
-        self.flush()
+        self.station.receive(link, self.host.time, now_link, budget)
 
     def rx_counters(self) -> RxCounters:
-        total = RxCounters()
-        for d in self._decoders.values():
-            for name, value in d.counters.as_dict().items():
-                setattr(total, name, getattr(total, name) + value)
-        return total
+        return self.station.rx_counters()
+
+    def flush(self) -> None:
+        self.station.flush()
 
     # --- stepping ---------------------------------------------------------------------------
     def tick(self, now_link: float) -> None:
@@ -138,49 +118,20 @@ class Vehicle:
             ap.fmu_fault(str(error))
             if self.host.failures >= MAX_STEP_FAILURES:
                 log.error("vehicle %d: resetting the FMU instance", self.sysid)
-                self._reset()
+                self.host.reset()
+                self.state = self.host.outputs()
         else:
             self.state = self.host.outputs()
         if ap.reboot_requested:
-            if self._reset():
-                ap.fmu_reset()
-            else:
-                ap.reboot_requested = False
+            self.host.reset()
+            self.state = self.host.outputs()
+            ap.fmu_reset()
         self.flush()
 
-    def _reset(self) -> bool:
-        """A fresh FMU instance at home (fmi2Reset, else a new instance); False if neither works."""
-        try:
-            self.host.reset()
-        except Exception as error:  # noqa: BLE001 - try a new instance instead
-            log.error("vehicle %d: fmi2Reset failed (%s); instantiating anew", self.sysid, error)
-            try:
-                self.host.reinstantiate()
-            except Exception as error2:  # noqa: BLE001
-                log.error("vehicle %d: cannot instantiate the FMU again: %s", self.sysid, error2)
-                return False
-        self.state = self.host.outputs()
-        return True
-
-    def flush(self) -> None:
-        for msg in self.autopilot.take_outgoing():
-            data = self.encoder.encode(msg)
-            for link in self.links:
-                link.send(data)
-            if self.tlog is not None:
-                self.tlog.write(data)
-            if msg.get_type() == "STATUSTEXT":
-                log.info("vehicle %d: %s", self.sysid, msg.text)
-
     def close(self) -> None:
-        for link in self.links:
-            try:
-                link.close()
-            except OSError:
-                pass
+        self.station.close()
         self.links = []
-        if self.host is not None:
-            self.host.close()
+        self.host.close()
 
 
 class Bridge:

@@ -47,7 +47,7 @@ class Sim:
     def __init__(self, fmu):
         self.v = Vehicle(0, 1, fmu, BridgeOptions(outs=[], step=STEP), None, None)
         self.rec = Recorder()
-        self.v.links = [self.rec]
+        self.v.station.links = [self.rec]
         self.gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
 
     @property

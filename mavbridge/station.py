@@ -1,0 +1,91 @@
+"""One vehicle's MAVLink side: its links, parsers, encoder and autopilot; no FMU and no clock.
+
+The bridge (bridge.Vehicle, which adds an FMU host) and the gateway FMU (gateway_fmu.py, whose
+FMU is elsewhere in the co-simulation) both move messages through this one piece.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from .autopilot import Autopilot
+from .codec import Decoder, Encoder, RxCounters
+from .link import Endpoint, Link, open_link
+from .tlog import Tlog
+
+log = logging.getLogger("mavbridge")
+
+RECEIVE_BUDGET = 64  # datagrams (or stream chunks) per link per wake-up
+
+
+class Station:
+    def __init__(self, autopilot: Autopilot, endpoints: list[tuple[Endpoint, int | None]],
+                 signing_key: bytes | None = None, link_id: int = 0, tlog: Tlog | None = None) -> None:
+        self.autopilot = autopilot
+        self.sysid = autopilot.sysid
+        self.encoder = Encoder(autopilot.sysid, autopilot.compid, signing_key, link_id=link_id)
+        self.signing_key = signing_key
+        self.tlog = tlog
+        self.links: list[Link] = []
+        self._decoders: dict = {}
+        try:
+            for endpoint, local_port in endpoints:
+                self.links.append(open_link(endpoint, local_port))
+        except OSError as error:
+            self.close()
+            raise OSError(f"vehicle {self.sysid}: cannot open {endpoint.text}: {error}") from error
+
+    def _decoder(self, link: Link, key) -> Decoder:
+        d = self._decoders.get((id(link), key))
+        if d is None:
+            d = self._decoders[(id(link), key)] = Decoder(self.signing_key)
+        return d
+
+    def receive(self, link: Link, now_sim: float, now_link: float, budget: int = RECEIVE_BUDGET) -> int:
+        """Hand what `link` has (at most `budget` chunks) to the autopilot; returns the chunk count."""
+        ap = self.autopilot
+        chunks = link.receive(budget)
+        for key, data in chunks:
+            decoder = self._decoder(link, key)
+            for msg in decoder.stream(data) if link.stream else decoder.datagram(data):
+                if self.tlog is not None:
+                    self.tlog.write(bytes(msg.get_msgbuf()))
+                ap.handle(msg, now_sim, now_link)
+        self.flush()
+        return len(chunks)
+
+    def receive_all(self, now_sim: float, now_link: float, seconds: float) -> None:
+        """Drain every link without blocking, for at most `seconds` of wall time."""
+        deadline = time.monotonic() + seconds
+        busy = True
+        while busy and time.monotonic() < deadline:
+            busy = False
+            for link in self.links:
+                busy |= self.receive(link, now_sim, now_link) > 0
+
+    def rx_counters(self) -> RxCounters:
+        total = RxCounters()
+        for d in self._decoders.values():
+            for name, value in d.counters.as_dict().items():
+                setattr(total, name, getattr(total, name) + value)
+        return total
+
+    def flush(self) -> None:
+        """Encode and send what the autopilot has queued, on every link."""
+        for msg in self.autopilot.take_outgoing():
+            data = self.encoder.encode(msg)
+            for link in self.links:
+                link.send(data)
+            if self.tlog is not None:
+                self.tlog.write(data)
+            if msg.get_type() == "STATUSTEXT":
+                log.info("vehicle %d: %s", self.sysid, msg.text)
+
+    def close(self) -> None:
+        for link in self.links:
+            try:
+                link.close()
+            except OSError:
+                pass
+        self.links = []
