@@ -56,13 +56,15 @@ class Station:
         return len(chunks)
 
     def receive_all(self, now_sim: float, now_link: float, seconds: float) -> None:
-        """Drain every link without blocking, for at most `seconds` of wall time."""
+        """Read every link without blocking: one pass of at most RECEIVE_BUDGET chunks each, then
+        more passes while data keeps coming and `seconds` of wall time have not run out."""
         deadline = time.monotonic() + seconds
-        busy = True
-        while busy and time.monotonic() < deadline:
+        while True:
             busy = False
             for link in self.links:
                 busy |= self.receive(link, now_sim, now_link) > 0
+            if not busy or time.monotonic() >= deadline:
+                return
 
     def rx_counters(self) -> RxCounters:
         total = RxCounters()

@@ -8,22 +8,54 @@ from pathlib import Path
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .fmu.build import REPO_ROOT, build_quad
+    from .fmu.build import REPO_ROOT, build_gateway, build_quad
 
-    out = Path(args.output) if args.output else REPO_ROOT / "quad.fmu"
-    if out.is_dir():
-        out = out / "quad.fmu"
-    path = build_quad(out)
-    print(f"wrote {path}")
+    builders = [("quad.fmu", build_quad)] if not args.gateway or args.all else []
+    if args.gateway or args.all:
+        builders.append(("mavlink_gateway.fmu", build_gateway))
+    out = Path(args.output) if args.output else REPO_ROOT
+    if len(builders) > 1 and out.suffix == ".fmu":
+        print(f"quadfmu build: --output {out} names one file; --all writes two FMUs, give a folder", file=sys.stderr)
+        return 2
+    for name, build in builders:
+        target = out / name if out.is_dir() or out.suffix != ".fmu" else out
+        print(f"wrote {build(target)}")
+    return 0
+
+
+def _cosim(args: argparse.Namespace) -> int:
+    from .cosim import CosimError, ensure_fmus, run_system
+
+    try:
+        ensure_fmus(Path(args.system))
+        result = run_system(args.system, args.stop_time, args.step, args.real_time, args.set or [])
+    except CosimError as error:
+        print(f"quadfmu cosim: {error}", file=sys.stderr)
+        return 2
+    print(f"t = {result.time:.3f} s")
+    for instance, values in result.values.items():
+        shown = {k: values[k] for k in args.show.split(",") if k in values}
+        print(f"{instance}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                                          for k, v in shown.items()))
     return 0
 
 
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadfmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    build = sub.add_parser("build", help="build quad.fmu")
-    build.add_argument("-o", "--output", help="FMU path or folder (default: repository root/quad.fmu)")
+    build = sub.add_parser("build", help="build quad.fmu (and/or mavlink_gateway.fmu)")
+    build.add_argument("-o", "--output", help="FMU path or folder (default: the repository root)")
+    build.add_argument("--gateway", action="store_true", help="build mavlink_gateway.fmu (instead of quad.fmu)")
+    build.add_argument("--all", action="store_true", help="build both FMUs")
     build.set_defaults(func=_build)
+    cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
+    cosim.add_argument("system", help="a .ssd file or a folder with SystemStructure.ssd (scenarios/ground_station)")
+    cosim.add_argument("--real-time", action="store_true", help="pace the co-simulation in real time")
+    cosim.add_argument("--stop-time", type=float, default=60.0, help="simulated seconds (default 60)")
+    cosim.add_argument("--step", type=float, default=None, help="communication step in s (default: the system's)")
+    cosim.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="start value (repeatable)")
+    cosim.add_argument("--show", default="x,y,z,armed,custom_mode", help="variables to print at the end")
+    cosim.set_defaults(func=_cosim)
     from .scenarios.commands import add_commands
 
     add_commands(sub)  # run, figures, export, list, sweep

@@ -26,6 +26,26 @@ class SystemRun:
     values: dict[str, dict[str, object]]
 
 
+def ensure_fmus(system: Path) -> None:
+    """Build this project's FMUs that an SSP system names, where missing or stale."""
+    from xml.etree import ElementTree as ET
+
+    from .fmu.build import REPO_ROOT, ensure_built, gateway_spec, quad_spec
+
+    ssd = system / "SystemStructure.ssd" if system.is_dir() else system
+    if not ssd.exists():
+        raise CosimError(f"no system structure at {system}")
+    try:
+        root = ET.parse(ssd).getroot()
+    except ET.ParseError as error:
+        raise CosimError(f"{ssd}: not valid XML: {error}") from None
+    specs = {"quad.fmu": quad_spec, "mavlink_gateway.fmu": gateway_spec}
+    for component in root.iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}Component"):
+        source = (ssd.parent / component.get("source", "")).resolve()
+        if source.name in specs and source.parent == REPO_ROOT:
+            ensure_built(specs[source.name](), source, print)
+
+
 def parse_assignment(text: str) -> tuple[str, str, str]:
     """'INSTANCE.VARIABLE=VALUE' -> (instance, variable, value text)."""
     target, sep, value = text.partition("=")

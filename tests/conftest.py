@@ -1,13 +1,13 @@
-"""Shared fixtures: one quad.fmu built per test session, free UDP ports on 127.0.0.1."""
+"""Shared fixtures: quad.fmu and mavlink_gateway.fmu built once per session; FMU logging."""
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
+import fmuhost
 import pytest
 
-from quadfmu.fmu.build import build_quad
+from quadfmu.fmu.build import build_gateway, build_quad
 
 
 @pytest.fixture(scope="session")
@@ -16,13 +16,15 @@ def quad_fmu(tmp_path_factory) -> Path:
     return build_quad(tmp_path_factory.mktemp("fmu") / "quad.fmu")
 
 
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing is bound to right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+@pytest.fixture(scope="session")
+def gateway_fmu(tmp_path_factory) -> Path:
+    """A freshly built mavlink_gateway.fmu (built once per session, from the working tree)."""
+    return build_gateway(tmp_path_factory.mktemp("gateway") / "mavlink_gateway.fmu")
 
 
-@pytest.fixture
-def udp_port() -> int:
-    return free_udp_port()
+@pytest.fixture(scope="session", autouse=True)
+def _fmu_logging():
+    """Capture FMU messages (fmuhost.MESSAGES) during the session; give fmpy its printer back after."""
+    fmuhost.capture_logs()
+    yield
+    fmuhost.restore_default_logger()

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import re
-import shutil
 import sys
 import tempfile
 import uuid
@@ -100,7 +99,7 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
         for f, rel in _source_files(spec):
             target = pkg / rel
             target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(f, target)
+            target.write_text(private_imports(f.read_text(), package))
         (pkg / "__init__.py").write_text(f'"""Private copy of the {spec.model_identifier} model code."""\n')
         script = tmp / f"{spec.model_identifier}_{tag}.py"
         script.write_text(entry_point_script(spec.slave_source.read_text(), package, spec.slave_package))
@@ -140,6 +139,12 @@ def _forget_build_imports(folder: Path, module: str, package: str, loaded: set) 
             del sys.modules[name]
 
 
+def private_imports(source: str, package: str) -> str:
+    """Point absolute imports of this project's packages at the vendored copy."""
+    source = re.sub(r"^from quadfmu\.", f"from {package}.", source, flags=re.M)
+    return re.sub(r"^from mavbridge\.", f"from {package}.mavbridge.", source, flags=re.M)
+
+
 def entry_point_script(source: str, package: str, slave_package: str) -> str:
     """The slave module with its relative imports made absolute into the vendored package.
 
@@ -148,6 +153,7 @@ def entry_point_script(source: str, package: str, slave_package: str) -> str:
     there is lost on the second instantiation in a process), so the slave's own source is it.
     """
     parent = f"{package}.{slave_package}".rsplit(".", 1)[0]
+    source = private_imports(source, package)
     source = re.sub(r"^from \.\.(\w)", rf"from {parent}.\1", source, flags=re.M)
     return re.sub(r"^from \.(\w)", rf"from {package}.{slave_package}.\1", source, flags=re.M)
 
@@ -227,6 +233,65 @@ def _xml_value(value) -> str:
     return str(value)
 
 
+def fmu_version(path: Path) -> str:
+    """The `version` attribute of an FMU's modelDescription.xml (the builder writes its build tag there)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return ET.fromstring(z.read("modelDescription.xml")).get("version", "")
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return ""
+
+
+def ensure_built(spec: FmuSpec, path: Path, announce: Callable[[str], None] | None = None) -> Path:
+    """`path`, built first when it is missing or was built from other sources."""
+    path = Path(path)
+    if not path.is_file():
+        reason = "missing"
+    elif fmu_version(path) != build_tag(spec):
+        reason = "the model's sources changed since it was built"
+    else:
+        return path
+    if announce is not None:
+        announce(f"building {path} ({reason})")
+    return build_fmu(spec, path)
+
+
 def build_quad(dest: Path | str = REPO_ROOT / "quad.fmu") -> Path:
     """Build quad.fmu (default: repository root)."""
     return build_fmu(quad_spec(), Path(dest))
+
+
+# mavbridge's protocol modules (no fmpy, no FMU hosting): what the gateway FMU carries.
+GATEWAY_MODULES = ("__init__", "autopilot", "codec", "commands", "dialect", "failsafe", "flight", "geo", "link",
+                   "missions", "modes", "params", "setpoints", "station", "telemetry", "tlog")
+
+
+def gateway_spec() -> FmuSpec:
+    """mavlink_gateway.fmu: mavbridge's MAVLink services around quad.fmu's inputs and outputs."""
+    from .documentation import write_gateway_documentation
+    from .variables import GATEWAY_VARIABLES
+
+    fmu = PACKAGE_ROOT / "fmu"
+    bridge = REPO_ROOT / "mavbridge"
+    return FmuSpec(
+        model_identifier="mavlink_gateway",
+        description="MAVLink 2 gateway for quad.fmu: ground stations (QGroundControl, MAVProxy, MAVSDK) fly it "
+                    "inside any FMI co-simulation; needs pymavlink in the host's Python",
+        variables=GATEWAY_VARIABLES,
+        slave_source=bridge / "gateway_fmu.py",
+        slave_package="mavbridge",
+        sources=(
+            (PACKAGE_ROOT / "core", "core"),
+            (fmu / "__init__.py", "fmu/__init__.py"),
+            (fmu / "adapter.py", "fmu/adapter.py"),
+            (fmu / "variables.py", "fmu/variables.py"),
+            *((bridge / f"{name}.py", f"mavbridge/{name}.py") for name in GATEWAY_MODULES),
+        ),
+        default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.004"},
+        documentation=write_gateway_documentation,
+    )
+
+
+def build_gateway(dest: Path | str = REPO_ROOT / "mavlink_gateway.fmu") -> Path:
+    """Build mavlink_gateway.fmu (default: repository root)."""
+    return build_fmu(gateway_spec(), Path(dest))

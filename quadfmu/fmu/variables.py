@@ -148,3 +148,46 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _out("saturated", None, "a rotor command was clamped during the last step", "Boolean"),
     _out("landed", None, "resting on the ground plane", "Boolean"),
 )
+
+
+def _quad(name: str) -> Var:
+    return next(v for v in QUAD_VARIABLES if v.name == name)
+
+
+def _mirror(name: str, causality: str) -> Var:
+    """A gateway variable connected to quad.fmu's variable of the same name."""
+    v = _quad(name)
+    start = v.start if causality == "input" else None
+    if causality == "input" and start is None:
+        start = {"landed": True, "saturated": False, "qw": 1.0}.get(name, 0.0)
+    variability = "discrete" if v.type != "Real" else "continuous"
+    return Var(name, v.type, causality, variability, v.unit, start, f"quad.fmu's {name}: {v.description}")
+
+
+# Gateway inputs are quad.fmu outputs, gateway outputs are quad.fmu inputs: connect by name.
+GATEWAY_STATE = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r", "qw", "qx", "qy", "qz",
+                 "thrust", "omega1_out", "omega2_out", "omega3_out", "omega4_out", "landed", "saturated")
+GATEWAY_COMMANDS = ("mode", "omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref",
+                    "thrust_ref", "x_ref", "y_ref", "z_ref")
+
+GATEWAY_VARIABLES: tuple[Var, ...] = (
+    _p("sysid", None, 1, "MAVLink system id of the vehicle (1..255)", "fixed", "Integer"),
+    _p("links", None, "udpout:127.0.0.1:14550,udpout:127.0.0.1:14540",
+       "MAVLink links, comma-separated pymavlink-style connection strings (udpout:, udpin:, tcp:, tcpin:)",
+       "fixed", "String"),
+    _p("home_lat", "deg", 47.397742, "home latitude (WGS84)", "fixed"),
+    _p("home_lon", "deg", 8.545594, "home longitude (WGS84)", "fixed"),
+    _p("home_alt", "m", 488.0, "home altitude (AMSL)", "fixed"),
+    _p("signing_key", None, "", "MAVLink 2 signing key, 64 hex digits; empty: no signing", "fixed", "String"),
+    _p("io_budget", "s", 0.002, "wall-clock time doStep may spend reading sockets", "fixed"),
+    _p("m", "kg", 0.468, "quad.fmu's mass (for thrust scaling; keep equal to quad.fmu's)", "fixed"),
+    _p("g", "m/s2", 9.81, "quad.fmu's gravity (keep equal to quad.fmu's)", "fixed"),
+    _p("k", "N.s2", 2.98e-6, "quad.fmu's thrust coefficient (keep equal to quad.fmu's)", "fixed"),
+    _p("omega_max", "rad/s", 1000.0, "quad.fmu's rotor speed limit (keep equal to quad.fmu's)", "fixed"),
+    *(_mirror(name, "input") for name in GATEWAY_STATE),
+    *(_mirror(name, "output") for name in GATEWAY_COMMANDS),
+    _out("armed", None, "the vehicle is armed", "Boolean"),
+    _out("custom_mode", None, "MAVLink custom_mode of the current flight mode (see AVAILABLE_MODES)", "Integer"),
+    _out("messages_received", None, "MAVLink messages received and accepted so far", "Integer"),
+    _out("messages_rejected", None, "datagrams rejected so far (malformed, unsigned or replayed)", "Integer"),
+)

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import time as _time
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from xml.etree import ElementTree as ET
 
 import numpy as np
 from fmpy.util import write_csv
@@ -27,27 +25,11 @@ class RunOutcome:
     wall_time: float
 
 
-def default_fmu(rebuild_stale: bool = True, announce=print) -> Path:
-    """The repository's quad.fmu, built (quadfmu.fmu.build) when missing or older than the sources."""
-    from ..fmu.build import REPO_ROOT, build_quad, build_tag, quad_spec
+def default_fmu(announce=print) -> Path:
+    """The repository's quad.fmu, built when missing or older than the sources."""
+    from ..fmu.build import REPO_ROOT, ensure_built, quad_spec
 
-    path = REPO_ROOT / "quad.fmu"
-    if not path.is_file():
-        announce(f"building {path} (missing)")
-        return build_quad(path)
-    if rebuild_stale and fmu_version(path) != build_tag(quad_spec()):
-        announce(f"rebuilding {path} (the model's sources changed since it was built)")
-        return build_quad(path)
-    return path
-
-
-def fmu_version(path: Path) -> str:
-    """The `version` attribute of an FMU's modelDescription.xml (quadfmu writes its build tag there)."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            return ET.fromstring(z.read("modelDescription.xml")).get("version", "")
-    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
-        return ""
+    return ensure_built(quad_spec(), REPO_ROOT / "quad.fmu", announce)
 
 
 def run_scenario(scenario: Scenario | str | Path, fmu: str | Path | None = None, overrides: dict | None = None,

@@ -9,14 +9,6 @@ import pytest
 from fmpy import extract
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _fmu_logging():
-    """Capture FMU messages during these tests; give fmpy its printer back afterwards."""
-    fmuhost.capture_logs()
-    yield
-    fmuhost.restore_default_logger()
-
-
 @pytest.fixture(scope="session")
 def quad_dir(quad_fmu):
     """quad.fmu extracted once; instances share it (as libraries loaded from one folder)."""

@@ -138,14 +138,15 @@ def test_host_process_survives_all_failures_and_exits_cleanly(quad_fmu, tmp_path
     """
     here = Path(__file__).resolve().parent
     code = (
-        "import sys; sys.path.insert(0, sys.argv[1]); import test_fmu_errors as t, fmuhost\n"
+        "import sys; sys.path[:0] = [sys.argv[1], sys.argv[3]]; import test_fmu_errors as t, fmuhost\n"
         "q = fmuhost.Quad(sys.argv[2])\n"
         "for name in t.CASES:\n"
         "    t.exercise(q, name)\n"
         "    assert t.normal_run_after(q) == 0.0, name\n"
         "q.free(); print('survived', len(t.CASES))\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code, str(here), str(quad_fmu)], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", code, str(here), str(quad_fmu), str(here.parent)],
+                          capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, f"rc {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
     assert f"survived {len(CASES)}" in proc.stdout

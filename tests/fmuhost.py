@@ -123,7 +123,7 @@ class Quad:
             elif v.type == "Boolean":
                 self.slave.setBoolean(vr, [bool(value)])
             else:
-                self.slave.setString(vr, [str(value).encode()])
+                self.slave.setString(vr, [str(value)])
 
     def get(self, *names):
         """Values of `names`, one FMI call per type."""
