@@ -43,24 +43,29 @@ class FmuSpec:
     documentation: Callable[[Path], None] | None = None  # writes files into the given folder
 
 
+def model_sources() -> tuple[tuple[Path, str], ...]:
+    """What every FMU of this project carries: the physics core and the table-driven slave base."""
+    fmu = PACKAGE_ROOT / "fmu"
+    return (
+        (PACKAGE_ROOT / "core", "core"),
+        (fmu / "__init__.py", "fmu/__init__.py"),
+        (fmu / "adapter.py", "fmu/adapter.py"),
+        (fmu / "variables.py", "fmu/variables.py"),
+    )
+
+
 def quad_spec() -> FmuSpec:
     """quad.fmu: the physics core and its slave."""
     from .documentation import write_quad_documentation
 
-    fmu = PACKAGE_ROOT / "fmu"
     return FmuSpec(
         model_identifier="quad",
         description="Quadcopter of Coleman (2022), corrected: Euler-Lagrange or quaternion dynamics, "
                     "attitude PID with hover thrust, position hold; FMI 2.0 Co-Simulation",
         variables=QUAD_VARIABLES,
-        slave_source=fmu / "slave.py",
+        slave_source=PACKAGE_ROOT / "fmu" / "slave.py",
         slave_package="fmu",
-        sources=(
-            (PACKAGE_ROOT / "core", "core"),
-            (fmu / "__init__.py", "fmu/__init__.py"),
-            (fmu / "adapter.py", "fmu/adapter.py"),
-            (fmu / "variables.py", "fmu/variables.py"),
-        ),
+        sources=model_sources(),
         default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.01"},
         documentation=write_quad_documentation,
     )
@@ -271,7 +276,6 @@ def gateway_spec() -> FmuSpec:
     from .documentation import write_gateway_documentation
     from .variables import GATEWAY_VARIABLES
 
-    fmu = PACKAGE_ROOT / "fmu"
     bridge = REPO_ROOT / "mavbridge"
     return FmuSpec(
         model_identifier="mavlink_gateway",
@@ -280,13 +284,7 @@ def gateway_spec() -> FmuSpec:
         variables=GATEWAY_VARIABLES,
         slave_source=bridge / "gateway_fmu.py",
         slave_package="mavbridge",
-        sources=(
-            (PACKAGE_ROOT / "core", "core"),
-            (fmu / "__init__.py", "fmu/__init__.py"),
-            (fmu / "adapter.py", "fmu/adapter.py"),
-            (fmu / "variables.py", "fmu/variables.py"),
-            *((bridge / f"{name}.py", f"mavbridge/{name}.py") for name in GATEWAY_MODULES),
-        ),
+        sources=(*model_sources(), *((bridge / f"{name}.py", f"mavbridge/{name}.py") for name in GATEWAY_MODULES)),
         default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.004"},
         documentation=write_gateway_documentation,
     )
