@@ -7,6 +7,7 @@ from .adapter import TableSlave
 from .variables import QUAD_VARIABLES
 
 _PARAM_NAMES = tuple(f for f in Params.__dataclass_fields__)
+_NO_VALUE = {"Real": float("nan"), "Boolean": False, "Integer": 0}
 _INITIAL = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
 
 
@@ -32,7 +33,10 @@ class QuadSlave(TableSlave):
         if name not in self.outputs_names:
             return self.values[name]
         if self.cache is None:
-            vehicle = self.vehicle or self._build_vehicle()
+            try:
+                vehicle = self.vehicle or self._build_vehicle()
+            except QuadError:  # no valid model (the reason is logged at initialisation): no values
+                return _NO_VALUE[self.table[name].type]
             self.cache = vehicle.outputs()
         return self.cache[name]
 
