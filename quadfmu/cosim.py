@@ -58,10 +58,13 @@ def parse_assignment(text: str) -> tuple[str, str, str]:
 def run_system(system: Path | str, stop_time: float, step_size: float | None = None, real_time: bool = False,
                start_values: list[str] = (), real_time_factor: float = 1.0) -> SystemRun:
     """Load an SSP system (a .ssd file or a folder holding SystemStructure.ssd) and run it."""
-    from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
+    try:
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+    except ImportError:
+        raise CosimError("quadfmu cosim needs libcosimpy: pip install -e '.[cosim]'") from None
 
     log_output_level(CosimLogLevel.WARNING)
     system = Path(system)

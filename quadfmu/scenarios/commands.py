@@ -183,6 +183,12 @@ def _list(args) -> int:
 
 @guarded
 def _sweep(args) -> int:
+    try:
+        import dask.distributed  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError as error:
+        raise UsageError(f"quadfmu sweep needs the sweep extra ({error.name} is missing): "
+                         "pip install -e '.[sweep]'") from None
     from .design import design
     from .plots import plot_sweep
     from .spec import load_scenario
