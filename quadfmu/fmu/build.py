@@ -10,6 +10,7 @@ in one Python process (pythonfmu imports slaves through the host's sys.modules).
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import sys
 import tempfile
@@ -119,7 +120,7 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
             spec.documentation(docs)
         xml = model_description(spec, tag)
         dest.parent.mkdir(parents=True, exist_ok=True)
-        partial = dest.with_suffix(".fmu.part")
+        partial = dest.with_name(f".{dest.name}.{os.getpid()}.part")  # one per process: builds may race
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
             for item in zin.infolist():
                 if item.filename == "modelDescription.xml" or "__pycache__" in item.filename:
