@@ -21,6 +21,10 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _FALLBACK = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
 
 
+def vr_text(vr, names) -> str:
+    return f"{vr} ({names[vr]})" if isinstance(vr, int) and 0 <= vr < len(names) else repr(vr)
+
+
 def guarded(fallback):
     """Catch every exception of an FMI entry point, log it as an error, return `fallback`."""
 
@@ -49,6 +53,8 @@ class TableSlave(Fmi2Slave):
         self.modelName = self.MODEL_NAME
         self.values = {v.name: v.start for v in self.VARIABLES}
         self.table = {v.name: v for v in self.VARIABLES}
+        self.names = [v.name for v in self.VARIABLES]
+        self.refs_by_type = {t: {i for i, v in enumerate(self.VARIABLES) if v.type == t} for t in _TYPES}
         self.initialised = False
         for v in self.VARIABLES:
             kind = _TYPES[v.type]
@@ -88,21 +94,32 @@ class TableSlave(Fmi2Slave):
         self.log(message, Fmi2Status.warning, "logStatusWarning")
 
     # --- guarded FMI entry points -------------------------------------------------------
+    # Reads go straight to read() by value reference (= table position): pythonfmu's generic
+    # path costs a getter closure and a type check per variable, and hosts read every output
+    # after every step.
+    def _read_typed(self, vrs, type_name: str, convert):
+        names = self.names
+        if not self.refs_by_type[type_name].issuperset(vrs):
+            bad = next(vr for vr in vrs if vr not in self.refs_by_type[type_name])
+            raise TypeError(f"value reference {vr_text(bad, names)} is not of type {type_name}")
+        read = self.read
+        return [convert(read(names[vr])) for vr in vrs]
+
     @guarded(lambda vrs: [math.nan] * len(vrs))
     def get_real(self, vrs):
-        return super().get_real(vrs)
+        return self._read_typed(vrs, "Real", float)
 
     @guarded(lambda vrs: [0] * len(vrs))
     def get_integer(self, vrs):
-        return super().get_integer(vrs)
+        return self._read_typed(vrs, "Integer", int)
 
     @guarded(lambda vrs: [False] * len(vrs))
     def get_boolean(self, vrs):
-        return super().get_boolean(vrs)
+        return self._read_typed(vrs, "Boolean", bool)
 
     @guarded(lambda vrs: [""] * len(vrs))
     def get_string(self, vrs):
-        return super().get_string(vrs)
+        return self._read_typed(vrs, "String", str)
 
     @guarded(None)
     def set_real(self, vrs, values):
