@@ -126,6 +126,7 @@ class Vehicle:
         self.wrench = (0.0, 0.0, 0.0, 0.0)
         self.landed = False
         self.held = None  # last controller command ((w1..w4), saturated), held between samples
+        self._open_loop = None  # the open-loop command of the current advance() call
         if self.params.ground_contact:
             self._ground()
 
@@ -179,6 +180,7 @@ class Vehicle:
         end = self.t + duration
         slack = 1e-9 * h
         saturated = False
+        self._open_loop = None
         while end - self.t > slack:
             open_loop = inputs.mode == 0 or self.t < self.control_start_time - slack
             if p.integrator == 4 and open_loop:
@@ -210,17 +212,21 @@ class Vehicle:
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
         if inputs.mode == 0 or self.t < self.control_start_time - 1e-9 * p.h:
-            w1, w2, w3, w4 = inputs.omega
-            w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
+            # Open loop: the command depends on the inputs only, so once per advance() call.
+            command = self._open_loop
+            if command is None:
+                w1, w2, w3, w4 = inputs.omega
+                w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
+                command = self._open_loop = ((w1, w2, w3, w4), self._wrench(w1, w2, w3, w4, inputs), saturated)
             self.held = None
         elif self.t - (self.start_time + self.steps * p.h) <= 1e-9 * p.h or self.held is None:
             # The controller samples on the grid only; in between, its command is held.
-            (w1, w2, w3, w4), saturated = self.held = self._control(inputs, p.h)
+            speeds, saturated = self.held = self._control(inputs, p.h)
+            command = (speeds, self._wrench(*speeds, inputs), saturated)
         else:
-            (w1, w2, w3, w4), saturated = self.held
-        e1, e2, e3, e4 = inputs.efficiency
-        wrench = rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b)
-        self.omega_applied = (w1, w2, w3, w4)
+            speeds, saturated = self.held
+            command = (speeds, self._wrench(*speeds, inputs), saturated)
+        self.omega_applied, wrench, saturated = command
         self.wrench = wrench
         s = self.state
         if self._fixed_step is not None:
@@ -241,6 +247,11 @@ class Vehicle:
         if p.ground_contact:
             self._ground()
         return bool(saturated)
+
+    def _wrench(self, w1, w2, w3, w4, inputs: Inputs) -> tuple:
+        p = self.params
+        e1, e2, e3, e4 = inputs.efficiency
+        return rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b)
 
     def _control(self, inputs: Inputs, h: float):
         p = self.params

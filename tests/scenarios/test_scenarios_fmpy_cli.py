@@ -16,13 +16,15 @@ from quadfmu.scenarios import load_scenario, scenario_names
 from quadfmu.scenarios.fmpy_cli import fmpy_args, fmpy_command, value_literal
 from quadfmu.scenarios.runner import read_result
 
-README_SECTION = REPO_ROOT / "docs" / "scenarios_readme_section.md"
+README_SECTION = REPO_ROOT / "README.md"
 
 
 def readme_commands() -> dict[str, str]:
     """scenario name -> the `fmpy simulate` line the README gives for it."""
     commands = {}
-    for line in README_SECTION.read_text().splitlines():
+    text = README_SECTION.read_text()
+    section = text.split("### With the plain fmpy command line", 1)[1].split("\n### ", 1)[0]
+    for line in section.splitlines():
         if line.startswith("fmpy simulate "):
             name = line.split("--output-file ")[1].split()[0].removesuffix("_out.csv")
             commands[name] = line
