@@ -82,15 +82,15 @@ class Vehicle:
         self.sysid = sysid
         self.host = FmuHost(fmu_path, options.step, instance_name=f"quad_sys{sysid}", initial_yaw=options.initial_yaw,
                             start_values=options.parameters, unzip_dir=unzip_dir)
-        config = AutopilotConfig(sysid=sysid, home=options.home, rates=options.rates,
-                                 uid=int.from_bytes(vehicle_uid(sysid, instance), "little"),
-                                 uid2=vehicle_uid(sysid, instance, 18))
-        self.state = self.host.outputs()
-        self.autopilot = Autopilot(config, self.host.parameters(), self.state)
         try:
+            config = AutopilotConfig(sysid=sysid, home=options.home, rates=options.rates,
+                                     uid=int.from_bytes(vehicle_uid(sysid, instance), "little"),
+                                     uid2=vehicle_uid(sysid, instance, 18))
+            self.state = self.host.outputs()
+            self.autopilot = Autopilot(config, self.host.parameters(), self.state)
             self.station = Station(self.autopilot, options.links_for(instance), options.signing_key,
                                    link_id=instance % 256, tlog=tlog)
-        except OSError:
+        except BaseException:
             self.host.close()
             raise
         self.links = self.station.links
@@ -139,11 +139,12 @@ class Bridge:
         self.options = options
         self.fmu_path = Path(options.fmu) if options.fmu else default_fmu_path()
         self._unzip = extract(str(self.fmu_path))
-        self.tlog = Tlog(options.tlog) if options.tlog else None
+        self.tlog: Tlog | None = None
         self.vehicles: list[Vehicle] = []
         self._stop = threading.Event()
         self.running = threading.Event()
         try:
+            self.tlog = Tlog(options.tlog) if options.tlog else None
             for j in range(options.instances):
                 instance = options.first_instance + j
                 self.vehicles.append(Vehicle(instance, options.sysid + j, self.fmu_path, options, self._unzip,
@@ -182,9 +183,12 @@ class Bridge:
         try:
             self._loop()
         finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-            self.close()
+            try:
+                self.close()  # before the old handlers return, so a second Ctrl-C cannot cut the tlog short
+            finally:
+                for sig, handler in previous.items():
+                    # None: the old handler was not installed from Python; signal.signal refuses None
+                    signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
     # --- the loop -----------------------------------------------------------------------------
     def _fds(self):

@@ -116,28 +116,19 @@ class Decoder:
         garbage = False
         while i < n:
             b = data[i]
-            if b == MAGIC_V2:
-                if n - i < HEADER_V2 and not final:
-                    break
-                if n - i < HEADER_V2:
-                    garbage = True
-                    i += 1
-                    continue
-                flags = data[i + 2]
-                total = HEADER_V2 + data[i + 1] + CRC_LEN + (SIGNATURE_LEN if flags & IFLAG_SIGNED else 0)
-            elif b == MAGIC_V1:
-                if n - i < HEADER_V1 and not final:
-                    break
-                if n - i < HEADER_V1:
-                    garbage = True
-                    i += 1
-                    continue
-                flags = 0
-                total = HEADER_V1 + data[i + 1] + CRC_LEN
-            else:
+            header = HEADER_V2 if b == MAGIC_V2 else HEADER_V1 if b == MAGIC_V1 else 0
+            if not header:
                 garbage = True
                 i += 1
                 continue
+            if n - i < header:
+                if not final:
+                    break  # the rest of this header is still on its way
+                garbage = True
+                i += 1
+                continue
+            flags = data[i + 2] if b == MAGIC_V2 else 0  # MAVLink 1 has no flags
+            total = header + data[i + 1] + CRC_LEN + (SIGNATURE_LEN if flags & IFLAG_SIGNED else 0)
             if i + total > n:
                 if not final:
                     break  # the rest of this packet is still on its way

@@ -160,25 +160,15 @@ class FmuHost:
         self.param_values = self._read_parameters()
 
     def reset(self) -> None:
-        """fmi2Reset (a fresh instance) and initialise again at the current time: back at home."""
+        """fmi2Reset (a fresh instance) and initialise again at the current time: back at home.
+
+        Tuned parameters keep their values (they win over start values), as the parameter
+        service, which a reset does not touch, still reports them."""
         tunable = {v.name: self.param_values[v.name] for v in self.param_vars if v.variability == "tunable"}
         self.slave.reset()
-        saved, self.start_values = self.start_values, {**tunable, **self.start_values}
+        saved, self.start_values = self.start_values, {**self.start_values, **tunable}
         try:
             self._initialise()
-        finally:
-            self.start_values = saved
-
-    def reinstantiate(self) -> None:
-        """Free the instance and instantiate a new one at the current time (when reset is not enough)."""
-        tunable = {v.name: self.param_values[v.name] for v in self.param_vars if v.variability == "tunable"}
-        try:
-            self.slave.freeInstance()
-        except Exception:  # noqa: BLE001 - it is being replaced anyway
-            pass
-        saved, self.start_values = self.start_values, {**tunable, **self.start_values}
-        try:
-            self._instantiate()
         finally:
             self.start_values = saved
 

@@ -1,6 +1,6 @@
 """Links: pymavlink connection strings -> non-blocking transports that move bytes, nothing else.
 
-    udpout:HOST:PORT   send to HOST:PORT, answer whoever replies (PX4 SITL's links)
+    udpout:HOST:PORT   send to HOST:PORT (always there), take packets from anyone (PX4 SITL's links)
     udpin:HOST:PORT    listen on HOST:PORT, send to the last peer heard (also `udp:`)
     udpbcast:HOST:PORT broadcast to HOST:PORT
     tcp:HOST:PORT      connect (retried every second while it fails)
@@ -216,16 +216,27 @@ class TcpLink(Link):
             self._connect()
 
     def _connect(self) -> None:
+        """Start a connection; a failure (refused, no descriptors, name lookup) waits for the next try."""
         self._next_try = time.monotonic() + TCP_RECONNECT
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setblocking(False)
-        err = s.connect_ex((resolve(self.endpoint.host), self.endpoint.port))
-        if err not in (0, errno.EINPROGRESS):
+        try:
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        except OSError:
+            return
+        try:
+            s.setblocking(False)
+            err = s.connect_ex((resolve(self.endpoint.host), self.endpoint.port))
+            if err not in (0, errno.EINPROGRESS):
+                s.close()
+                return
+            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        except OSError:
             s.close()
             return
-        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._add_peer(s)
+
+    def _add_peer(self, sock: socket.socket) -> None:
         self._count += 1
-        self.peers.append(_TcpPeer(s, self._count))
+        self.peers.append(_TcpPeer(sock, self._count))
 
     def filenos(self) -> list[int]:
         fds = [p.sock.fileno() for p in self.peers]
@@ -256,14 +267,15 @@ class TcpLink(Link):
             for _ in range(4):
                 try:
                     s, _addr = self.listener.accept()
-                except (BlockingIOError, InterruptedError):
+                except OSError:  # nothing waiting (BlockingIOError), or a client gone before accept
                     break
-                except OSError:
-                    break
-                s.setblocking(False)
-                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                self._count += 1
-                self.peers.append(_TcpPeer(s, self._count))
+                try:
+                    s.setblocking(False)
+                    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                except OSError:  # reset already
+                    s.close()
+                    continue
+                self._add_peer(s)
         elif not self.peers and time.monotonic() >= self._next_try:
             self._connect()
         out = []

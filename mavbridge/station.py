@@ -35,6 +35,9 @@ class Station:
         except OSError as error:
             self.close()
             raise OSError(f"vehicle {self.sysid}: cannot open {endpoint.text}: {error}") from error
+        except BaseException:  # e.g. a bad baud rate in a serial connection string
+            self.close()
+            raise
 
     def _decoder(self, link: Link, key) -> Decoder:
         d = self._decoders.get((id(link), key))

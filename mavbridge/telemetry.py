@@ -233,6 +233,13 @@ def hil_state_quaternion(s, ctx):
         _cms(vn), _cms(ve), _cms(vd), speed, speed, _milli_g(bx), _milli_g(-by), _milli_g(-bz))
 
 
+# POSITION_TARGET_LOCAL_NED carries positions and yaw: velocity, acceleration and yaw rate are ignored.
+_TARGET_POSITION_AND_YAW = (M.POSITION_TARGET_TYPEMASK_VX_IGNORE | M.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                            | M.POSITION_TARGET_TYPEMASK_VZ_IGNORE | M.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                            | M.POSITION_TARGET_TYPEMASK_AY_IGNORE | M.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+                            | M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+
 def position_target_local_ned(s, ctx):
     nan = math.nan
     if ctx.target is None:
@@ -241,8 +248,8 @@ def position_target_local_ned(s, ctx):
         x, y, z, psi = ctx.target
         n, e, d = enu_to_ned(x, y, z)
         yaw = euler_enu_to_ned(0.0, 0.0, psi)[2]
-    mask = 0b0000_1111_1111_1000  # positions and yaw only
-    return M.MAVLink_position_target_local_ned_message(_ms(ctx.time), M.MAV_FRAME_LOCAL_NED, mask, n, e, d,
+    return M.MAVLink_position_target_local_ned_message(_ms(ctx.time), M.MAV_FRAME_LOCAL_NED,
+                                                       _TARGET_POSITION_AND_YAW, n, e, d,
                                                        nan, nan, nan, nan, nan, nan, yaw, nan)
 
 
