@@ -19,7 +19,11 @@ def _build(args: argparse.Namespace) -> int:
         return 2
     for name, build in builders:
         target = out / name if out.is_dir() or out.suffix != ".fmu" else out
-        print(f"wrote {build(target)}")
+        try:
+            print(f"wrote {build(target)}")
+        except OSError as error:  # an unwritable or impossible --output
+            print(f"quadfmu build: cannot write {target}: {error}", file=sys.stderr)
+            return 2
     return 0
 
 
@@ -29,7 +33,7 @@ def _cosim(args: argparse.Namespace) -> int:
     try:
         ensure_fmus(Path(args.system))
         result = run_system(args.system, args.stop_time, args.step, args.real_time, args.set or [])
-    except CosimError as error:
+    except (CosimError, OSError) as error:  # OSError: building a missing FMU failed to write it
         print(f"quadfmu cosim: {error}", file=sys.stderr)
         return 2
     print(f"t = {result.time:.3f} s")

@@ -8,6 +8,7 @@ communication step and reports the last values of every variable.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,8 +56,15 @@ def parse_assignment(text: str) -> tuple[str, str, str]:
     return instance, variable, value
 
 
+def _boolean(text: str) -> bool:
+    word = text.strip().lower()
+    if word not in ("1", "true", "0", "false"):
+        raise ValueError(f"a Boolean is true, false, 1 or 0, not {text!r}")
+    return word in ("1", "true")
+
+
 def run_system(system: Path | str, stop_time: float, step_size: float | None = None, real_time: bool = False,
-               start_values: list[str] = (), real_time_factor: float = 1.0) -> SystemRun:
+               start_values: Sequence[str] = (), real_time_factor: float = 1.0) -> SystemRun:
     """Load an SSP system (a .ssd file or a folder holding SystemStructure.ssd) and run it."""
     try:
         from libcosimpy.CosimEnums import CosimVariableType
@@ -72,7 +80,12 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
         raise CosimError(f"no system structure at {system}")
     if not (math.isfinite(stop_time) and stop_time > 0):
         raise CosimError(f"stop time {stop_time!r} must be a positive number")
-    ex = CosimExecution.from_ssp_file(str(system), None if step_size is None else int(round(step_size * NS)))
+    if step_size is not None and not (math.isfinite(step_size) and round(step_size * NS) >= 1):
+        raise CosimError(f"step {step_size!r} must be a positive number of at least 1 ns")
+    try:  # libcosimpy reports a system it cannot load with a bare assert
+        ex = CosimExecution.from_ssp_file(str(system), None if step_size is None else int(round(step_size * NS)))
+    except AssertionError:
+        ex = None
     if ex is None:
         raise CosimError(f"libcosim could not load {system}")
     slaves = {info.name.decode(): info.index for info in ex.slave_infos()}
@@ -80,7 +93,7 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
     setters = {
         CosimVariableType.REAL.value: (ex.real_initial_value, float),
         CosimVariableType.INTEGER.value: (ex.integer_initial_value, int),
-        CosimVariableType.BOOLEAN.value: (ex.boolean_initial_value, lambda s: s.strip().lower() in ("1", "true")),
+        CosimVariableType.BOOLEAN.value: (ex.boolean_initial_value, _boolean),
         CosimVariableType.STRING.value: (ex.string_initial_value, str),
     }
     for text in start_values:
@@ -95,7 +108,8 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
             converted = convert(value)
         except ValueError as error:
             raise CosimError(f"bad value in {text!r}: {error}") from None
-        setter(slaves[instance], var.reference, converted)
+        if not setter(slaves[instance], var.reference, converted):
+            raise CosimError(f"libcosim refused the start value {text!r}")
     observer = CosimObserver.create_last_value()
     ex.add_observer(observer)
     if real_time:

@@ -12,21 +12,26 @@ from __future__ import annotations
 import functools
 import math
 import traceback
+from collections.abc import Callable
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+# What an output without a start value reads as until the model computes it (None would raise
+# in the getters' type conversion, an error logged with its traceback at every read).
 _FALLBACK = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
 
 
-def vr_text(vr, names) -> str:
+def vr_text(vr: object, names: list[str]) -> str:
+    """A value reference for a message: with the variable's name when it has one."""
     return f"{vr} ({names[vr]})" if isinstance(vr, int) and 0 <= vr < len(names) else repr(vr)
 
 
-def guarded(fallback):
-    """Catch every exception of an FMI entry point, log it as an error, return `fallback`."""
+def guarded(fallback: object) -> Callable[[Callable], Callable]:
+    """Catch every exception of an FMI entry point, log it as an error, return `fallback`
+    (or `fallback(*args)` when it is callable: a getter answers with one value per reference)."""
 
     def wrap(method):
         @functools.wraps(method)
@@ -51,7 +56,7 @@ class TableSlave(Fmi2Slave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self.modelName = self.MODEL_NAME
-        self.values = {v.name: v.start for v in self.VARIABLES}
+        self.values = {v.name: _FALLBACK[v.type] if v.start is None else v.start for v in self.VARIABLES}
         self.table = {v.name: v for v in self.VARIABLES}
         self.names = [v.name for v in self.VARIABLES]
         self.refs_by_type = {t: {i for i, v in enumerate(self.VARIABLES) if v.type == t} for t in _TYPES}

@@ -121,16 +121,19 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
         xml = model_description(spec, tag)
         dest.parent.mkdir(parents=True, exist_ok=True)
         partial = dest.with_name(f".{dest.name}.{os.getpid()}.part")  # one per process: builds may race
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                if item.filename == "modelDescription.xml" or "__pycache__" in item.filename:
-                    continue
-                zout.writestr(item.filename, zin.read(item.filename))
-            zout.writestr("modelDescription.xml", xml)
-            for f in sorted(docs.rglob("*")):
-                if f.is_file():
-                    zout.write(f, f"documentation/{f.relative_to(docs).as_posix()}")
-        partial.replace(dest)
+        try:
+            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    if item.filename == "modelDescription.xml" or "__pycache__" in item.filename:
+                        continue
+                    zout.writestr(item.filename, zin.read(item.filename))
+                zout.writestr("modelDescription.xml", xml)
+                for f in sorted(docs.rglob("*")):
+                    if f.is_file():
+                        zout.write(f, f"documentation/{f.relative_to(docs).as_posix()}")
+            partial.replace(dest)
+        finally:  # after a failed write or replace (dest a folder, disk full) no .part is left behind
+            partial.unlink(missing_ok=True)
     return dest
 
 
@@ -178,7 +181,7 @@ def model_description(spec: FmuSpec, tag: str) -> bytes:
     })
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.model_identifier,
-        "needsExecutionTool": "true",  # a Python interpreter with numpy (see README)
+        "needsExecutionTool": "true",  # a Python interpreter (the standard library suffices; see README)
         "canHandleVariableCommunicationStepSize": "true",
         "canInterpolateInputs": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",

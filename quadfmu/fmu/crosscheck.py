@@ -90,7 +90,7 @@ def _readme(version: str) -> str:
 Quadcopter of Coleman (2022), corrected: rigid body in plus layout, Euler-Lagrange dynamics
 (formulation 1, the default), RK4 with an internal step of 1 ms, FMI 2.0 Co-Simulation.
 The FMU's Python code runs in the importing process: the importer must be a Python host
-(fmpy, libcosimpy) or load libpython with numpy available.
+(fmpy, libcosimpy) or load libpython first; the standard library suffices (no numpy).
 
 ## Experiment
 

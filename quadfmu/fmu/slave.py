@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle
 from .adapter import TableSlave
-from .variables import QUAD_VARIABLES
+from .variables import INITIAL_NAMES, QUAD_VARIABLES
 
 _PARAM_NAMES = tuple(f for f in Params.__dataclass_fields__)
 _NO_VALUE = {"Real": float("nan"), "Boolean": False, "Integer": 0}
-_INITIAL = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
 
 
 class QuadSlave(TableSlave):
@@ -51,7 +50,7 @@ class QuadSlave(TableSlave):
         return Params(**{n: self.values[n] for n in _PARAM_NAMES})
 
     def _build_vehicle(self, params: Params | None = None, control_start_time: float | None = None) -> Vehicle:
-        v = [float(self.values[n]) for n in _INITIAL]
+        v = [float(self.values[n]) for n in INITIAL_NAMES]
         initial = InitialConditions(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
         if control_start_time is None:
             control_start_time = float(self.values["control_start_time"])

@@ -150,6 +150,10 @@ QUAD_VARIABLES: tuple[Var, ...] = (
 )
 
 
+# The initial-condition parameters in InitialConditions' order: position, velocity, angles, rates.
+INITIAL_NAMES = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
+
+
 def _quad(name: str) -> Var:
     return next(v for v in QUAD_VARIABLES if v.name == name)
 

@@ -21,11 +21,11 @@ from ..core.dynamics_el import STATE_NAMES
 from ..core.params import SINGULARITY_COS
 from ..core.simulate import simulate_batch
 from ..core.vehicle import MAX_POSITION, MAX_RATE, MAX_SPEED
+from ..fmu.variables import INITIAL_NAMES
 from .records import failed_row, ok_row
 from .spec import Scenario, ScenarioError
 
 ENGINE = "batch"
-_INITIAL = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
 _GROUP = ("formulation", "integrator", "h", "ground_contact")
 
 
@@ -33,7 +33,7 @@ def _prepare(scenario: Scenario, overrides: dict):
     """(params, initial state, inputs, control start) of one run, validated as the FMU validates them."""
     spec = scenario.with_overrides(overrides, source="--vary")
     params = Params(**{f.name: spec.parameter(f.name) for f in fields(Params)})
-    v = [float(spec.parameter(n)) for n in _INITIAL]
+    v = [float(spec.parameter(n)) for n in INITIAL_NAMES]
     initial = InitialConditions(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
     control_start = float(spec.parameter("control_start_time"))
     Vehicle(params, initial, control_start)  # raises what the FMU's initialisation would
@@ -101,7 +101,8 @@ def _run_group(scenario: Scenario, members: list) -> dict[int, dict]:
         "efficiency": np.array([u.efficiency for u in ins], dtype=float).T,
     }
     control_start = np.array([m[2][4] for m in members], dtype=float)
-    samples = int(round(scenario.stop_time / scenario.output_interval))
+    # fmpy's grid: every output_interval, plus the stop time when it falls between two of them
+    samples = math.ceil(scenario.stop_time / scenario.output_interval * (1.0 - 1e-9))
     record = np.full((samples + 1, len(STATE_NAMES), n), np.nan)
     times = np.full(samples + 1, np.nan)
     record[0], times[0] = initial, 0.0

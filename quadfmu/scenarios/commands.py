@@ -1,13 +1,15 @@
 """The `quadfmu` subcommands for scenarios and sweeps: run, figures, export, list, sweep.
 
 Thin: parse arguments, call the library, print. Bad input (an unknown scenario or variable, a
-bad --vary range, an invalid scenario file) prints one line naming the bad value and exits 2.
+bad --vary range, an invalid scenario file, a path that cannot be written) prints one line naming
+the bad value and exits 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 USAGE_ERROR = 2
@@ -17,7 +19,7 @@ class UsageError(Exception):
     """Bad command-line input: printed as one line, exit code 2."""
 
 
-def add_commands(sub) -> None:
+def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the subcommands on quadfmu's argparse subparsers."""
     run = sub.add_parser("run", help="run a scenario through fmpy, check it, write results and the figure")
     run.add_argument("scenario", help="a name in scenarios/ (e.g. takeoff) or a path to a .toml file")
@@ -65,7 +67,7 @@ def add_commands(sub) -> None:
     sweep.set_defaults(func=_sweep)
 
 
-def guarded(func):
+def guarded(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
     """Turn the library's input errors into one-line messages and exit code 2."""
 
     def run(args: argparse.Namespace) -> int:
@@ -74,14 +76,14 @@ def guarded(func):
 
         try:
             return func(args)
-        except (UsageError, ScenarioError, DesignError, ConnectionError) as error:
+        except (UsageError, ScenarioError, DesignError, OSError) as error:  # OSError: also ConnectionError
             print(f"quadfmu {args.command}: error: {error}", file=sys.stderr)
             return USAGE_ERROR
 
     return run
 
 
-def _fmu(args) -> Path | None:
+def _fmu(args: argparse.Namespace) -> Path | None:
     if args.fmu is None:
         return None
     import zipfile
@@ -91,6 +93,9 @@ def _fmu(args) -> Path | None:
         raise UsageError(f"--fmu {args.fmu!r}: no such file")
     if not zipfile.is_zipfile(path):
         raise UsageError(f"--fmu {args.fmu!r}: not an FMU (an FMU is a zip file)")
+    with zipfile.ZipFile(path) as archive:
+        if "modelDescription.xml" not in archive.namelist():
+            raise UsageError(f"--fmu {args.fmu!r}: not an FMU (no modelDescription.xml in the zip file)")
     return path
 
 
@@ -214,6 +219,9 @@ def _sweep(args) -> int:
         raise UsageError(f"--scheduler {args.scheduler!r}: expected an address like tcp://HOST:PORT")
     runs = design(scenario, args.vary, args.samples, args.seed)
     fmu = _fmu(args)
+    plot = Path(args.plot) if args.plot else output.with_suffix(".png")
+    for path in (output, plot):  # before the sweep, not after it: a bad path must not cost its results
+        path.parent.mkdir(parents=True, exist_ok=True)
     if args.engine == "fmu" and fmu is None:
         from .runner import default_fmu
 
@@ -221,7 +229,6 @@ def _sweep(args) -> int:
     result = run_sweep(scenario, runs, engine=args.engine, fmu=fmu, scheduler=args.scheduler,
                        workers=args.workers, progress=not args.no_progress, chunk=args.chunk, timeout=args.timeout)
     write_rows(result, output)
-    plot = Path(args.plot) if args.plot else output.with_suffix(".png")
     plot_sweep(result.rows, result.varied, plot, title=f"{scenario.name} sweep ({args.engine} engine)")
     passed = sum(1 for r in result.rows if r["status"] == "ok" and r["passed"])
     print(f"{len(result.rows)} runs on {result.workers} worker(s) in {result.wall_time:.1f} s "

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
+import numpy as np
 from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
@@ -188,16 +189,20 @@ class FmuHost:
         return self.slave
 
     def _drop(self) -> None:
+        """Terminate and free the instance: fmpy frees only instances it made itself, and an
+        instance merely dropped keeps its slave (about 160 kB) alive until the process ends."""
         slave, self.slave = self.slave, None
         if slave is None:
             return
-        try:
-            slave.terminate()
-        except Exception:  # noqa: BLE001
-            pass
+        for release in (slave.terminate, slave.freeInstance):
+            try:
+                release()
+            except Exception:  # noqa: BLE001 - the instance may be in any state; it is gone either way
+                pass
 
-    def simulate(self, start_values: dict, inputs, stop_time: float, output_interval: float,
-                 output: list[str] | None = None, timeout: float | None = None):
+    def simulate(self, start_values: dict, inputs: np.ndarray | None, stop_time: float, output_interval: float,
+                 output: list[str] | None = None,
+                 timeout: float | None = None) -> tuple[np.ndarray, tuple[LogMessage, ...]]:
         """Run once; returns (result, log messages). Raises RunError when the stop time is not reached."""
         with _RUN_LOCK:
             logger = process_logger()

@@ -137,7 +137,7 @@ def sweep_figure(rows: list[dict], varied: list[str], title: str = "") -> Figure
             ax = axes[i][j]
             for passed, colour, text in ((True, "#2da44e", "check passed"), (False, "#fb8f44", "check failed")):
                 sel = [r for r in ok if bool(r["passed"]) == passed]
-                y = np.array([_finite_or_nan(r[metric]) for r in sel])
+                y = np.array([_number_or_nan(r[metric]) for r in sel])
                 x = np.array([r[name] for r in sel], dtype=float)
                 if len(sel):
                     ax.scatter(x, y, s=14, color=colour, label=text, alpha=0.85)
@@ -169,12 +169,12 @@ def sweep_figure(rows: list[dict], varied: list[str], title: str = "") -> Figure
     return fig
 
 
-def _finite_or_nan(v) -> float:
+def _number_or_nan(v: object) -> float:
+    """A metric as a float; infinities stay (a settling time that never came is drawn on the edge)."""
     try:
-        v = float(v)
+        return float(v)
     except (TypeError, ValueError):
         return math.nan
-    return v if math.isfinite(v) or math.isinf(v) else math.nan
 
 
 def plot_sweep(rows: list[dict], varied: list[str], path: str | Path, title: str = "") -> Path:

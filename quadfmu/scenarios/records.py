@@ -52,6 +52,6 @@ def worker_name() -> str:
         return socket.gethostname()
 
 
-def columns(rows: list[dict], varied: list[str]) -> list[str]:
+def columns(varied: list[str]) -> list[str]:
     """Column order: run, the varied quantities, then the fixed columns."""
     return ["run", *varied, *[c for c in FIXED_COLUMNS if c != "run"]]

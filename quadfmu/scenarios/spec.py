@@ -361,8 +361,8 @@ def _variable(src: str, where: str, name: str, causalities: tuple[str, ...]) -> 
     if var is None or var.causality not in causalities:
         pool = [n for n, v in VARIABLES.items() if v.causality in causalities]
         hint = difflib.get_close_matches(name, pool, n=1)
-        what = f"is an FMU {var.causality}, not an {kind}" if var is not None else f"unknown variable (no FMU {kind} " \
-                                                                                    f"of quad.fmu has this name)"
+        what = (f"is an FMU {var.causality}, not a {kind}" if var is not None
+                else f"unknown variable (no FMU {kind} of quad.fmu has this name)")
         raise ScenarioError(src, where, what + (f"; did you mean '{hint[0]}'?" if hint else ""))
     return var
 

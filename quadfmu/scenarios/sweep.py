@@ -41,7 +41,7 @@ class SweepResult:
 
     @property
     def columns(self) -> list[str]:
-        return columns(self.rows, self.varied)
+        return columns(self.varied)
 
     @property
     def n_failed(self) -> int:

@@ -74,3 +74,5 @@ def test_cosim_command_names_bad_input(tmp_path):
     assert out.returncode == 2 and "quad has no variable 'mass'" in out.stderr
     out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "-1")
     assert out.returncode == 2 and "stop time" in out.stderr
+    out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "0.1", "--step", "nan")
+    assert out.returncode == 2 and "step nan" in out.stderr and "Traceback" not in out.stderr

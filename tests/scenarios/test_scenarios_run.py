@@ -92,6 +92,16 @@ def test_cli_run_by_path_and_bad_input(quad_fmu, tmp_path, capsys):
     assert "no_such_scenario" in err and "no scenario of this name" in err and "Traceback" not in err
     assert main(["run", "hover", "--fmu", str(tmp_path / "missing.fmu")]) == 2
     assert "missing.fmu" in capsys.readouterr().err
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "other.zip", "w") as z:
+        z.writestr("readme.txt", "not an FMU")
+    assert main(["run", "hover", "--fmu", str(tmp_path / "other.zip")]) == 2
+    assert "no modelDescription.xml" in capsys.readouterr().err
+    (tmp_path / "a_file").write_text("")
+    assert main(["export", "hover", "--dir", str(tmp_path / "a_file")]) == 2  # a folder that cannot be made
+    err = capsys.readouterr().err
+    assert "a_file" in err and "Traceback" not in err
 
 
 def test_a_failing_run_raises_with_the_fmus_reason(quad_fmu):

@@ -122,6 +122,22 @@ def test_fmu_and_batch_engines_agree(dask_client, quad_fmu):
         assert b["settling_time"] == pytest.approx(a["settling_time"], abs=0.011)
 
 
+def test_batch_engine_ends_at_a_stop_time_between_output_points(quad_fmu):
+    """fmpy's last sample is the stop time itself when it is no multiple of output_interval; the
+    batch engine's must be too (24.5 intervals here: it once stopped at 0.24 s)."""
+    from quadfmu.scenarios.batch_engine import run_batch
+    from quadfmu.scenarios.host import fmu_digest
+    from quadfmu.scenarios.sweep import fmu_task
+
+    scenario = load_scenario("step_response").with_stop_time(0.245)
+    (batch,) = run_batch(scenario, [(0, {})])
+    fmu = fmu_task(quad_fmu.read_bytes(), fmu_digest(quad_fmu), scenario, 0, {})
+    assert batch["status"] == fmu["status"] == "ok", (batch["error"], fmu["error"])
+    assert batch["final_time"] == fmu["final_time"] == pytest.approx(0.245)
+    for metric in ("max_tilt", "final_position_error"):
+        assert batch[metric] == pytest.approx(fmu[metric], rel=1e-6, abs=1e-9), metric
+
+
 def test_batch_engine_refuses_input_tables_with_a_reason(dask_client):
     scenario = load_scenario("position_step").with_stop_time(SHORT)
     result = run_sweep(scenario, [{"kp": 8.0}], engine="batch", client=dask_client, progress=False,
