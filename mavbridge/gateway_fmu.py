@@ -46,6 +46,7 @@ class GatewaySlave(TableSlave):
 
     # --- lifecycle ----------------------------------------------------------------------
     def initialise(self) -> None:
+        self.close()  # a host that initialises twice must not leave the first sockets open
         try:
             self.station = self._open()
             self.fault = ""

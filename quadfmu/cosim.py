@@ -67,7 +67,7 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
                start_values: Sequence[str] = (), real_time_factor: float = 1.0) -> SystemRun:
     """Load an SSP system (a .ssd file or a folder holding SystemStructure.ssd) and run it."""
     try:
-        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
         from libcosimpy.CosimObserver import CosimObserver
@@ -103,6 +103,8 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
         if name not in variables[instance]:
             raise CosimError(f"{instance} has no variable {name!r} (in {text!r})")
         var = variables[instance][name]
+        if var.causality not in (CosimVariableCausality.INPUT.value, CosimVariableCausality.PARAMETER.value):
+            raise CosimError(f"{instance}.{name} is not a parameter or input: a start value would have no effect")
         setter, convert = setters[var.type]
         try:
             converted = convert(value)

@@ -72,6 +72,8 @@ def test_cosim_command_names_bad_input(tmp_path):
     assert out.returncode == 2 and "unknown instance 'nobody'" in out.stderr
     out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "0.1", "--set", "quad.mass=1")
     assert out.returncode == 2 and "quad has no variable 'mass'" in out.stderr
+    out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "0.1", "--set", "quad.x=1")
+    assert out.returncode == 2 and "quad.x is not a parameter or input" in out.stderr
     out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "-1")
     assert out.returncode == 2 and "stop time" in out.stderr
     out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "0.1", "--step", "nan")
