@@ -1,4 +1,4 @@
-"""Local NED offsets <-> geodetic coordinates around the home position (flat earth, WGS-84 radius).
+"""Local NED offsets -> geodetic coordinates around the home position (flat earth, WGS-84 radius).
 
 Good to millimetres within a few kilometres of home, which is all a simulated quadrotor needs.
 """
@@ -26,10 +26,3 @@ def ned_to_geodetic(north: float, east: float, down: float, home: Home) -> tuple
     lat = home.lat + math.degrees(north / EARTH_RADIUS)
     lon = home.lon + math.degrees(east / (EARTH_RADIUS * math.cos(math.radians(home.lat))))
     return lat, lon, home.alt - down
-
-
-def geodetic_to_ned(lat: float, lon: float, alt: float, home: Home) -> tuple[float, float, float]:
-    """Inverse of ned_to_geodetic."""
-    north = math.radians(lat - home.lat) * EARTH_RADIUS
-    east = math.radians(lon - home.lon) * EARTH_RADIUS * math.cos(math.radians(home.lat))
-    return north, east, home.alt - alt

@@ -20,11 +20,6 @@ from .params import Params
 MIN_TILT_COSINE = 0.1
 
 
-def hover_thrust(phi, theta, m, g, xm=SCALAR):
-    """Collective thrust whose vertical component equals the weight."""
-    return m * g / xm.maximum(xm.cos(theta) * xm.cos(phi), MIN_TILT_COSINE)
-
-
 def attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p: Params, h, xm=SCALAR):
     """One controller sample.
 

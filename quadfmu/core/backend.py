@@ -19,14 +19,9 @@ def _clip_scalar(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
 
 
-def _isfinite_all_scalar(values) -> bool:
-    return all(math.isfinite(v) for v in values)
-
-
 SCALAR = SimpleNamespace(
     sin=math.sin, cos=math.cos, sqrt=math.sqrt, atan2=math.atan2, asin=math.asin,
-    abs=abs, where=_where_scalar, clip=_clip_scalar, maximum=max, minimum=min,
-    fmod=math.fmod, all_finite=_isfinite_all_scalar, pi=math.pi,
+    where=_where_scalar, clip=_clip_scalar, maximum=max, minimum=min, pi=math.pi,
 )
 
 @cache
@@ -36,8 +31,7 @@ def _array_namespace() -> SimpleNamespace:
 
     return SimpleNamespace(
         sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, asin=np.arcsin,
-        abs=np.abs, where=np.where, clip=np.clip, maximum=np.maximum, minimum=np.minimum,
-        fmod=np.fmod, all_finite=lambda values: all(bool(np.all(np.isfinite(v))) for v in values), pi=np.pi,
+        where=np.where, clip=np.clip, maximum=np.maximum, minimum=np.minimum, pi=np.pi,
     )
 
 

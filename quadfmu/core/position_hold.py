@@ -8,6 +8,7 @@ m (g + a_z) for the attitude the vehicle actually has, so altitude does not wait
 
 from __future__ import annotations
 
+from .attitude_pid import MIN_TILT_COSINE
 from .backend import SCALAR
 from .params import Params
 
@@ -31,6 +32,6 @@ def position_setpoints(position, velocity, attitude, position_ref, p: Params, xm
     f3 = p.g + az
     theta_ref = xm.atan2(f1, f3)
     phi_ref = xm.atan2(-f2, xm.sqrt(f1 * f1 + f3 * f3))
-    tilt = xm.maximum(xm.cos(ph) * xm.cos(th), 0.1)
+    tilt = xm.maximum(xm.cos(ph) * xm.cos(th), MIN_TILT_COSINE)
     thrust = p.m * f3 / tilt
     return phi_ref, theta_ref, thrust
