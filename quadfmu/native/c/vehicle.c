@@ -1,0 +1,401 @@
+/* quadfmu/core/vehicle.py's stepping logic (grid of internal steps, controller samples held
+ * between them, open loop before control_start_time, RK45's step control, the singularity and
+ * divergence checks) over the formulas generated from the core into quad_model.c.
+ *
+ * This file holds control flow only: every formula it evaluates is a generated quad_* call.
+ * Comparisons and min/max are written as Python evaluates them (min(a, b) keeps a unless
+ * b < a), so the C takes the same branches on the same doubles. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "vehicle.h"
+
+static QuadResult fail(char *message, QuadResult code, const char *format, ...)
+{
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message, QUAD_MESSAGE_SIZE, format, args);
+    va_end(args);
+    return code;
+}
+
+void quad_repr(double x, char *text, size_t size)
+{
+    if (isnan(x)) { snprintf(text, size, "nan"); return; }
+    if (isinf(x)) { snprintf(text, size, x > 0 ? "inf" : "-inf"); return; }
+    for (int digits = 1; digits <= 17; ++digits) {
+        snprintf(text, size, "%.*g", digits, x);
+        if (strtod(text, NULL) == x) break;
+    }
+    if (!strpbrk(text, ".e")) strncat(text, ".0", size - strlen(text) - 1);
+}
+
+static double py_min(double a, double b) { return b < a ? b : a; }
+static double py_max(double a, double b) { return b > a ? b : a; }
+
+/* --- parameters and initial values --------------------------------------------------------- */
+static QuadResult parameter_error(char *message, int vr, double value, const char *reason)
+{
+    char text[40];
+    if (QUAD_VARIABLES[vr].type == QUAD_REAL) quad_repr(value, text, sizeof text);
+    else snprintf(text, sizeof text, "%d", (int)value);
+    return fail(message, QUAD_PARAMETER_ERROR, "parameter %s=%s: %s", QUAD_VARIABLES[vr].name, text, reason);
+}
+
+QuadResult quad_validate_params(const QuadParams *p, char *message)
+{
+    double values[QUAD_N_VARIABLES];
+    quad_values_from_params(p, values);
+    for (int i = 0; i < QUAD_N_FINITE; ++i)
+        if (!isfinite(values[QUAD_FINITE_VRS[i]]))
+            return parameter_error(message, QUAD_FINITE_VRS[i], values[QUAD_FINITE_VRS[i]], "must be a finite number");
+    for (int i = 0; i < QUAD_N_POSITIVE; ++i)
+        if (values[QUAD_POSITIVE_VRS[i]] <= 0.0)
+            return parameter_error(message, QUAD_POSITIVE_VRS[i], values[QUAD_POSITIVE_VRS[i]], "must be > 0");
+    for (int i = 0; i < QUAD_N_NON_NEGATIVE; ++i)
+        if (values[QUAD_NON_NEGATIVE_VRS[i]] < 0.0)
+            return parameter_error(message, QUAD_NON_NEGATIVE_VRS[i], values[QUAD_NON_NEGATIVE_VRS[i]], "must be >= 0");
+    if (p->formulation < 1 || p->formulation > QUAD_N_FORMULATIONS)
+        return parameter_error(message, VR_formulation, p->formulation, "must be one of [1, 2]");
+    if (p->integrator < 1 || p->integrator > QUAD_N_INTEGRATORS)
+        return parameter_error(message, VR_integrator, p->integrator, "must be one of [1, 2, 3, 4]");
+    /* a rigid body's principal moments obey the triangle inequality */
+    double inertia[3] = {p->Ixx, p->Iyy, p->Izz}, sum = p->Ixx + p->Iyy + p->Izz;
+    for (int i = 0; i < 3; ++i) {
+        if (2.0 * inertia[i] > sum * (1.0 + 1e-12)) {
+            double largest = py_max(py_max(p->Ixx, p->Iyy), p->Izz);
+            char a[40], b[40], c[40];
+            quad_repr(p->Ixx, a, sizeof a); quad_repr(p->Iyy, b, sizeof b); quad_repr(p->Izz, c, sizeof c);
+            return fail(message, QUAD_PARAMETER_ERROR, "parameter %s=(%s, %s, %s): inertia violates the triangle "
+                        "inequality", p->Izz >= largest ? "Izz" : "Ixx", a, b, c);
+        }
+    }
+    if (p->max_tilt >= QUAD_PI / 2) return parameter_error(message, VR_max_tilt, p->max_tilt, "must be < pi/2");
+    if (p->rtol >= 1.0) return parameter_error(message, VR_rtol, p->rtol, "must be < 1");
+    return QUAD_OK;
+}
+
+static QuadResult input_error(char *message, const char *name, double value, const char *reason)
+{
+    char text[40];
+    quad_repr(value, text, sizeof text);
+    return fail(message, QUAD_INPUT_ERROR, "input %s=%s: %s", name, text, reason);
+}
+
+static QuadResult check_euler_regular(double theta, const double *theta_before, char *message)
+{
+    const double deg = 180.0 / QUAD_PI;
+    if (theta_before && cos(*theta_before) * cos(theta) <= 0.0)
+        return fail(message, QUAD_SINGULARITY, "Euler singularity: theta crossed +-90 deg within one step (from "
+                    "%.4f to %.4f deg); use formulation 2 (quaternion)", *theta_before * deg, theta * deg);
+    if (fabs(cos(theta)) < QUAD_SINGULARITY_COS)
+        return fail(message, QUAD_SINGULARITY, "Euler singularity: |cos(theta)| = %.3g < %g at theta = %.4f deg; "
+                    "use formulation 2 (quaternion)", fabs(cos(theta)), QUAD_SINGULARITY_COS, theta * deg);
+    return QUAD_OK;
+}
+
+void quad_vehicle_reset(QuadVehicle *v)
+{
+    memset(&v->s, 0, sizeof v->s);
+    if (v->quaternion) quad_el_to_quat(&v->p, v->initial, v->s.state);
+    else memcpy(v->s.state, v->initial, sizeof v->initial);
+    v->s.t = v->start_time;
+    v->s.rk45_h = v->p.h;
+    if (v->p.ground_contact) {
+        double landed, y[QUAD_MAX_STATE];
+        if (v->quaternion) quad_ground_quat(&v->p, v->s.state, y, &landed);
+        else quad_ground_el(&v->p, v->s.state, y, &landed);
+        memcpy(v->s.state, y, sizeof y);
+        v->s.landed = landed != 0.0;
+    }
+}
+
+QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double initial[12], double control_start_time,
+                             double start_time, char *message)
+{
+    static const char *initial_names[12] = {"x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0",
+                                            "dtheta0", "dpsi0"};
+    QuadResult r = quad_validate_params(p, message);
+    if (r) return r;
+    memset(v, 0, sizeof *v);
+    v->p = *p;
+    v->quaternion = p->formulation == 2;
+    v->n = v->quaternion ? 13 : 12;
+    if (!isfinite(control_start_time)) return input_error(message, "control_start_time", control_start_time,
+                                                          "must be a finite number");
+    if (!isfinite(start_time)) return input_error(message, "start_time", start_time, "must be a finite number");
+    for (int i = 0; i < 12; ++i)
+        if (!isfinite(initial[i])) return input_error(message, initial_names[i], initial[i], "initial value must be finite");
+    if (!v->quaternion && (r = check_euler_regular(initial[7], NULL, message))) return r;
+    memcpy(v->initial, initial, sizeof v->initial);
+    v->control_start_time = control_start_time;
+    v->start_time = start_time;
+    quad_vehicle_reset(v);
+    return QUAD_OK;
+}
+
+QuadResult quad_vehicle_set_params(QuadVehicle *v, const QuadParams *p, char *message)
+{
+    QuadResult r = quad_validate_params(p, message);
+    if (r) return r;
+    if (p->formulation != v->p.formulation)
+        return input_error(message, "formulation", p->formulation, "is fixed after initialisation");
+    if (p->integrator != v->p.integrator)
+        return input_error(message, "integrator", p->integrator, "is fixed after initialisation");
+    if (p->h != v->p.h) return input_error(message, "h", p->h, "is fixed after initialisation");
+    if (p->rtol != v->p.rtol) return input_error(message, "rtol", p->rtol, "is fixed after initialisation");
+    if (p->ground_contact != v->p.ground_contact)
+        return input_error(message, "ground_contact", p->ground_contact, "is fixed after initialisation");
+    v->p = *p;
+    return QUAD_OK;
+}
+
+/* --- inputs ---------------------------------------------------------------------------------- */
+static QuadResult validate_inputs(const QuadInputs *in, char *message)
+{
+    static const char *names[] = {"omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref", "x_ref",
+                                  "y_ref", "z_ref", "efficiency1", "efficiency2", "efficiency3", "efficiency4",
+                                  "thrust_ref"};
+    const double values[] = {in->omega[0], in->omega[1], in->omega[2], in->omega[3], in->eta_ref[0], in->eta_ref[1],
+                             in->eta_ref[2], in->position_ref[0], in->position_ref[1], in->position_ref[2],
+                             in->efficiency[0], in->efficiency[1], in->efficiency[2], in->efficiency[3],
+                             in->thrust_ref};
+    int known = 0;
+    for (int i = 0; i < QUAD_N_MODES; ++i) known |= in->mode == QUAD_MODES[i];
+    if (!known) return fail(message, QUAD_INPUT_ERROR, "input mode=%d: must be one of (0, 1, 2)", in->mode);
+    for (int i = 0; i < 15; ++i)
+        if (!isfinite(values[i])) return input_error(message, names[i], values[i], "must be a finite number");
+    for (int i = 0; i < 4; ++i)
+        if (in->omega[i] < 0.0) return input_error(message, names[i], in->omega[i], "rotor speed commands must be >= 0");
+    for (int i = 0; i < 4; ++i)
+        if (in->efficiency[i] < 0.0) return input_error(message, names[10 + i], in->efficiency[i], "must be >= 0");
+    if (in->thrust_ref < 0.0)
+        return input_error(message, "thrust_ref", in->thrust_ref, "must be >= 0 (0 = hold the weight)");
+    return QUAD_OK;
+}
+
+/* --- stepping -------------------------------------------------------------------------------- */
+static void rhs(const QuadVehicle *v, const double *y, const double *u, double *dy)
+{
+    if (v->quaternion) quad_rhs_quat(&v->p, y, u, dy);
+    else quad_rhs_el(&v->p, y, u, dy);
+}
+
+static void dopri(const QuadVehicle *v, const double *y, const double *u, double h, const double *k1, double rtol,
+                  double atol, double *y_new, double *k7, double *scale)
+{
+    if (v->quaternion) quad_dopri_quat(&v->p, y, u, h, k1, rtol, atol, y_new, k7, scale);
+    else quad_dopri_el(&v->p, y, u, h, k1, rtol, atol, y_new, k7, scale);
+}
+
+/* integrators.rk45_advance: exactly over `span` in adaptive steps <= h; the guess in v->s.rk45_h */
+static QuadResult rk45_advance(QuadVehicle *v, double *y, const double *u, double span, char *message)
+{
+    const double h_max = v->p.h, rtol = v->p.rtol, atol = rtol * 1e-3, unit = py_max(1.0, span);
+    double t = 0.0, h = py_min(v->s.rk45_h, h_max);
+    double k1[QUAD_MAX_STATE], y_new[QUAD_MAX_STATE], k7[QUAD_MAX_STATE], scale;
+    long n_ok = 0, n_bad = 0;
+    const size_t bytes = (size_t)v->n * sizeof(double);
+    rhs(v, y, u, k1);
+    while (span - t > 1e-15 * unit) {
+        if (n_ok + n_bad >= QUAD_RK45_MAX_STEPS)
+            return fail(message, QUAD_DIVERGENCE, "RK45 needed more than %d steps (stiff or singular)",
+                        QUAD_RK45_MAX_STEPS);
+        const int last = h >= span - t;
+        const double step = last ? span - t : h;
+        dopri(v, y, u, step, k1, rtol, atol, y_new, k7, &scale);
+        if (!isfinite(scale)) scale = 1e10;
+        const double factor = scale == 0.0 ? 5.0 : py_min(5.0, py_max(0.2, 0.9 * pow(scale, -0.2)));
+        if (scale <= 1.0) {
+            t = last ? span : t + step;
+            memcpy(y, y_new, bytes);
+            memcpy(k1, k7, bytes);
+            ++n_ok;
+            /* a last step shortened to hit the end says little about the next one: keep h */
+            if (!(last && step < h)) h = py_min(h_max, step * factor);
+        } else {
+            ++n_bad;
+            h = step * factor;
+            if (h < 1e-14 * unit) return fail(message, QUAD_DIVERGENCE, "RK45 step size underflow (stiff or singular)");
+        }
+    }
+    v->s.rk45_h = h;
+    return QUAD_OK;
+}
+
+static QuadResult check_state(const QuadVehicle *v, const double *s, char *message)
+{
+    for (int i = 0; i < v->n; ++i) {
+        if (!isfinite(s[i])) {
+            int used = snprintf(message, QUAD_MESSAGE_SIZE, "numerical divergence: state is not finite at t = %.6g: (",
+                                v->s.t);
+            for (int j = 0; j < v->n && used < QUAD_MESSAGE_SIZE - 30; ++j) {
+                char text[40];
+                quad_repr(s[j], text, sizeof text);
+                used += snprintf(message + used, (size_t)(QUAD_MESSAGE_SIZE - used), j ? ", %s" : "%s", text);
+            }
+            if (used < QUAD_MESSAGE_SIZE - 2) strcat(message, ")");
+            return QUAD_DIVERGENCE;
+        }
+    }
+    for (int i = 0; i < 3; ++i)
+        if (fabs(s[i]) > QUAD_MAX_POSITION || fabs(s[3 + i]) > QUAD_MAX_SPEED)
+            return fail(message, QUAD_DIVERGENCE, "numerical divergence: position or velocity beyond plausible bounds "
+                        "at t = %.6g", v->s.t);
+    const double *rates = v->quaternion ? s + 10 : s + 9;
+    for (int i = 0; i < 3; ++i)
+        if (fabs(rates[i]) > QUAD_MAX_RATE)
+            return fail(message, QUAD_DIVERGENCE, "numerical divergence: angular rate beyond %.1f rad/s at t = %.6g",
+                        QUAD_MAX_RATE, v->s.t);
+    return QUAD_OK;
+}
+
+static void euler_state(const QuadVehicle *v, double el[12])
+{
+    if (v->quaternion) quad_quat_to_el(&v->p, v->s.state, el);
+    else memcpy(el, v->s.state, 12 * sizeof(double));
+}
+
+/* Vehicle._control: position hold (mode 2) around the attitude PID */
+static void control(QuadVehicle *v, const QuadInputs *in, double speeds[4], int *saturated)
+{
+    double s[12], eta_ref[3], thrust, sat, integral[3], command[4];
+    euler_state(v, s);
+    if (in->mode == 2) {
+        double setpoints[3];
+        quad_position_setpoints(&v->p, s, s + 3, s + 6, in->position_ref, setpoints);
+        eta_ref[0] = setpoints[0]; eta_ref[1] = setpoints[1]; eta_ref[2] = in->eta_ref[2];
+        thrust = setpoints[2];
+    } else {
+        memcpy(eta_ref, in->eta_ref, sizeof eta_ref);
+        thrust = in->thrust_ref;
+    }
+    quad_attitude_control(&v->p, s + 6, s + 9, eta_ref, thrust, v->s.integral, v->p.h, speeds, &sat, integral, command);
+    memcpy(v->s.integral, integral, sizeof integral);
+    *saturated = sat != 0.0;
+}
+
+/* Vehicle._substep: one internal step of length h */
+static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *any_saturated, char *message)
+{
+    const QuadParams *p = &v->p;
+    double speeds[4], wrench[4], y[QUAD_MAX_STATE];
+    int saturated;
+    if (in->mode == 0 || v->s.t < v->control_start_time - 1e-9 * p->h) {
+        /* open loop: the command depends on the inputs only, so once per advance() call */
+        if (!v->has_open_loop) {
+            double sat;
+            quad_clamp_rotor_speeds(p, in->omega, v->open_speeds, &sat);
+            quad_rotor_wrench(p, v->open_speeds, in->efficiency, v->open_wrench);
+            v->open_saturated = sat != 0.0;
+            v->has_open_loop = 1;
+        }
+        memcpy(speeds, v->open_speeds, sizeof speeds);
+        memcpy(wrench, v->open_wrench, sizeof wrench);
+        saturated = v->open_saturated;
+        v->s.has_held = 0;
+    } else {
+        if (v->s.t - (v->start_time + (double)v->s.steps * p->h) <= 1e-9 * p->h || !v->s.has_held) {
+            /* the controller samples on the grid only; in between, its command is held */
+            control(v, in, v->s.held_speeds, &v->s.held_saturated);
+            v->s.has_held = 1;
+        }
+        memcpy(speeds, v->s.held_speeds, sizeof speeds);
+        saturated = v->s.held_saturated;
+        quad_rotor_wrench(p, speeds, in->efficiency, wrench);
+    }
+    memcpy(v->s.omega_applied, speeds, sizeof speeds);
+    memcpy(v->s.wrench, wrench, sizeof wrench);
+    memcpy(y, v->s.state, sizeof y);
+    switch (p->integrator) {
+    case 1:
+        if (v->quaternion) quad_euler_quat(p, v->s.state, wrench, h, y); else quad_euler_el(p, v->s.state, wrench, h, y);
+        break;
+    case 2:
+        if (v->quaternion) quad_semi_implicit_quat(p, v->s.state, wrench, h, y);
+        else quad_semi_implicit_el(p, v->s.state, wrench, h, y);
+        break;
+    case 3:
+        if (v->quaternion) quad_rk4_quat(p, v->s.state, wrench, h, y); else quad_rk4_el(p, v->s.state, wrench, h, y);
+        break;
+    default:
+        if (h > 0.0) {
+            QuadResult r = rk45_advance(v, y, wrench, h, message);
+            if (r) return r;
+        }
+    }
+    if (v->quaternion) {
+        double normalised[QUAD_MAX_STATE];
+        quad_normalise_quat(p, y, normalised);
+        memcpy(y, normalised, sizeof y);
+    } else {
+        QuadResult r = check_euler_regular(y[7], &v->s.state[7], message);
+        if (r) {
+            QuadResult diverged = check_state(v, y, message); /* a step that blew up is a divergence */
+            return diverged ? diverged : r;
+        }
+    }
+    memcpy(v->s.state, y, sizeof y);
+    if (p->ground_contact) {
+        double landed;
+        if (v->quaternion) quad_ground_quat(p, y, v->s.state, &landed);
+        else quad_ground_el(p, y, v->s.state, &landed);
+        v->s.landed = landed != 0.0;
+    }
+    *any_saturated |= saturated;
+    return QUAD_OK;
+}
+
+/* Vehicle._advance: internal steps on the grid start_time + n h; a point off the grid gets a
+ * shortened step to it, and the next call steps back onto the grid. */
+static QuadResult advance(QuadVehicle *v, const QuadInputs *in, double duration, char *message)
+{
+    const double h = v->p.h, end = v->s.t + duration, slack = 1e-9 * h;
+    int saturated = 0;
+    QuadResult r;
+    v->has_open_loop = 0;
+    while (end - v->s.t > slack) {
+        const int open_loop = in->mode == 0 || v->s.t < v->control_start_time - slack;
+        if (v->p.integrator == 4 && open_loop) {
+            /* open loop, RK45 takes its own steps (<= h) up to the end or the controller's start */
+            const double target = in->mode == 0 ? end : py_min(end, v->control_start_time);
+            if ((r = substep(v, in, target - v->s.t, &saturated, message))) return r;
+            v->s.t = target;
+            v->s.steps = (long long)((v->s.t - v->start_time) / h + 1e-9);
+            continue;
+        }
+        const double grid = v->start_time + (double)(v->s.steps + 1) * h;
+        if (grid <= end + slack) {
+            if ((r = substep(v, in, grid - v->s.t, &saturated, message))) return r;
+            v->s.t = grid;
+            v->s.steps += 1;
+        } else {
+            if ((r = substep(v, in, end - v->s.t, &saturated, message))) return r;
+            v->s.t = end;
+        }
+    }
+    v->s.saturated = saturated;
+    return QUAD_OK;
+}
+
+QuadResult quad_vehicle_advance(QuadVehicle *v, const QuadInputs *in, double duration, char *message)
+{
+    if (!(isfinite(duration) && duration >= 0.0)) return input_error(message, "step size", duration,
+                                                                     "must be finite and >= 0");
+    QuadResult r = validate_inputs(in, message);
+    if (r) return r;
+    const QuadSnapshot before = v->s;
+    r = advance(v, in, duration, message);
+    if (!r) r = check_state(v, v->s.state, message);
+    if (r) v->s = before;
+    return r;
+}
+
+void quad_vehicle_outputs(const QuadVehicle *v, double out[QUAD_N_OUTPUTS])
+{
+    const QuadSnapshot *s = &v->s;
+    if (v->quaternion) quad_outputs_quat(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, out);
+    else quad_outputs_el(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, out);
+}

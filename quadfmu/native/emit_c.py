@@ -1,0 +1,117 @@
+"""Write a traced graph as one C99 function: a `const` temporary per shared node, in order.
+
+Every node reached from the results becomes one temporary, so a subexpression the Python code
+computes once (or the hash-consing found twice) is computed once in C too. Constants are
+written with Python's repr, the shortest text that parses back to the same double.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .tracer import TRUTH, Graph, Sym
+
+_INFIX = {"add": "+", "sub": "-", "mul": "*", "div": "/", "lt": "<", "le": "<=", "gt": ">", "ge": ">=",
+          "eq": "==", "ne": "!=", "or": "|", "and": "&"}
+
+
+@dataclass(frozen=True)
+class Argument:
+    """One argument of a generated function: `size` doubles (a scalar when size is 1)."""
+
+    name: str
+    size: int = 1
+
+    def symbols(self, graph: Graph) -> tuple[Sym, ...]:
+        if self.size == 1:
+            return (graph.var(self.name),)
+        return tuple(graph.var(f"{self.name}[{i}]") for i in range(self.size))
+
+    def declaration(self, output: bool) -> str:
+        if output:
+            return f"double *{self.name}"
+        return f"double {self.name}" if self.size == 1 else f"const double *{self.name}"
+
+
+def literal(value: object) -> str:
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    v = float(value)
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    text = repr(v)
+    return f"({text})" if text.startswith("-") else text
+
+
+def _operand(sym: Sym) -> str:
+    if sym.op == "const":
+        return literal(sym.value)
+    if sym.op == "var":
+        return str(sym.value)
+    return f"t{sym.id}"
+
+
+def _expression(sym: Sym) -> str:
+    a = [_operand(x) for x in sym.args]
+    if sym.op in _INFIX:
+        return f"{a[0]} {_INFIX[sym.op]} {a[1]}"
+    if sym.op == "neg":
+        return f"-{a[0]}"
+    if sym.op == "call":
+        return f"{sym.value}({', '.join(a)})"
+    if sym.op == "where":
+        return f"{a[0]} ? {a[1]} : {a[2]}"
+    raise ValueError(f"no C for node {sym.op}")
+
+
+def reachable(results: list[Sym]) -> list[Sym]:
+    """The computed nodes the results depend on, in dependency order."""
+    seen: dict[int, Sym] = {}
+    stack = list(results)
+    while stack:
+        s = stack.pop()
+        if s.id in seen or s.op in ("const", "var"):
+            continue
+        seen[s.id] = s
+        stack.extend(s.args)
+    return [seen[i] for i in sorted(seen)]
+
+
+def c_function(name: str, doc: str, arguments: list[Argument], results: list[Argument],
+               values: list[object], graph: Graph, params_type: str = "QuadParams") -> str:
+    """The C text of `void name(const params_type *p, arguments..., results...)`.
+
+    `values` are the traced results, flattened in the order of `results`.
+    """
+    syms = [graph.lift(v) for v in values]
+    expected = sum(r.size for r in results)
+    if len(syms) != expected:
+        raise ValueError(f"{name}: {len(syms)} traced results for {expected} result slots")
+    signature = ", ".join([f"const {params_type} *p", *(a.declaration(False) for a in arguments),
+                           *(r.declaration(True) for r in results)])
+    lines = [f"/* {doc} */", f"void {name}({signature})", "{", "    (void)p;"]
+    nodes = reachable(syms)
+    for s in nodes:
+        ctype = "int" if s.kind == TRUTH else "double"
+        lines.append(f"    const {ctype} t{s.id} = {_expression(s)};")
+    k = 0
+    for r in results:
+        for i in range(r.size):
+            s = syms[k]
+            text = _operand(s)
+            if s.kind == TRUTH:
+                text = f"({text} ? 1.0 : 0.0)"
+            lines.append(f"    {r.name}[{i}] = {text};")
+            k += 1
+    lines.append("}")
+    return "\n".join(lines) + "\n", len(nodes)
+
+
+def c_prototype(name: str, arguments: list[Argument], results: list[Argument],
+                params_type: str = "QuadParams") -> str:
+    signature = ", ".join([f"const {params_type} *p", *(a.declaration(False) for a in arguments),
+                           *(r.declaration(True) for r in results)])
+    return f"void {name}({signature});"
