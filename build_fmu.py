@@ -1,4 +1,4 @@
-"""Build quad.fmu (and, with --gateway, mavlink_gateway.fmu): `python build_fmu.py [-o PATH]`."""
+"""Build quad.fmu (--gateway: mavlink_gateway.fmu, --native: quad_native.fmu): `python build_fmu.py [-o PATH]`."""
 
 import sys
 

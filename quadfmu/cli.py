@@ -10,12 +10,17 @@ from pathlib import Path
 def _build(args: argparse.Namespace) -> int:
     from .fmu.build import REPO_ROOT, build_gateway, build_quad
 
-    builders = [("quad.fmu", build_quad)] if not args.gateway or args.all else []
+    builders = [("quad.fmu", build_quad)] if not (args.gateway or args.native) or args.all else []
     if args.gateway or args.all:
         builders.append(("mavlink_gateway.fmu", build_gateway))
+    if args.native or args.all:
+        from .native.build import build_native
+
+        builders.append(("quad_native.fmu", build_native))
     out = Path(args.output) if args.output else REPO_ROOT
     if len(builders) > 1 and out.suffix == ".fmu":
-        print(f"quadfmu build: --output {out} names one file; --all writes two FMUs, give a folder", file=sys.stderr)
+        print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",
+              file=sys.stderr)
         return 2
     for name, build in builders:
         target = out / name if out.is_dir() or out.suffix != ".fmu" else out
@@ -23,6 +28,9 @@ def _build(args: argparse.Namespace) -> int:
             print(f"wrote {build(target)}")
         except OSError as error:  # an unwritable or impossible --output
             print(f"quadfmu build: cannot write {target}: {error}", file=sys.stderr)
+            return 2
+        except RuntimeError as error:  # quad_native: no C compiler, or it failed
+            print(f"quadfmu build: {error}", file=sys.stderr)
             return 2
     return 0
 
@@ -50,7 +58,9 @@ def make_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build", help="build quad.fmu (and/or mavlink_gateway.fmu)")
     build.add_argument("-o", "--output", help="FMU path or folder (default: the repository root)")
     build.add_argument("--gateway", action="store_true", help="build mavlink_gateway.fmu (instead of quad.fmu)")
-    build.add_argument("--all", action="store_true", help="build both FMUs")
+    build.add_argument("--native", action="store_true",
+                       help="build quad_native.fmu, the model compiled to C (needs a C compiler)")
+    build.add_argument("--all", action="store_true", help="build every FMU")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
     cosim.add_argument("system", help="a .ssd file or a folder with SystemStructure.ssd (scenarios/ground_station)")

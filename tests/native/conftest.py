@@ -1,0 +1,35 @@
+"""Fixtures for quad_native.fmu: built once per session from the working tree, extracted once."""
+
+from __future__ import annotations
+
+import shutil
+
+import fmuhost
+import pytest
+from fmpy import extract
+
+from quadfmu.native.build import build_native, compiler
+
+
+@pytest.fixture(scope="session")
+def native_fmu(tmp_path_factory):
+    try:
+        compiler()
+    except RuntimeError as error:
+        pytest.skip(str(error))
+    return build_native(tmp_path_factory.mktemp("native") / "quad_native.fmu")
+
+
+@pytest.fixture(scope="session")
+def native_dir(native_fmu):
+    path = extract(str(native_fmu))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture
+def native(native_fmu, native_dir):
+    """A fresh instance of quad_native.fmu, freed after the test."""
+    instance = fmuhost.Quad(native_fmu, name="quad_native", unzipdir=native_dir)
+    yield instance
+    instance.free()

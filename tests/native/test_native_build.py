@@ -1,0 +1,96 @@
+"""quad_native.fmu as a file: the same interface as quad.fmu, valid, and rebuildable from its
+own sources/ by fmpy's CMake path."""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from quadfmu.cli import main
+from quadfmu.native.build import C_FILES
+
+PAPER = {"phi0": -0.8, "theta0": -0.28, "dphi0": -0.6, "dtheta0": -2.4, "dpsi0": 3.0}
+
+
+def _variables(md):
+    return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.unit, v.start,
+             v.description) for v in md.modelVariables]
+
+
+def test_same_variables_units_and_experiment_as_quad_fmu(native_fmu, quad_fmu):
+    native, python = read_model_description(str(native_fmu)), read_model_description(str(quad_fmu))
+    assert _variables(native) == _variables(python)
+    assert len(native.modelVariables) > 90
+    de_n, de_p = native.defaultExperiment, python.defaultExperiment
+    assert (de_n.startTime, de_n.stopTime, de_n.stepSize) == (de_p.startTime, de_p.stopTime, de_p.stepSize)
+    assert [(u.name, repr(u.baseUnit)) for u in native.unitDefinitions] == \
+           [(u.name, repr(u.baseUnit)) for u in python.unitDefinitions]
+    assert [u.variable.name for u in native.outputs] == [u.variable.name for u in python.outputs]
+    cs = native.coSimulation
+    assert cs.modelIdentifier == "quad_native"
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert not cs.needsExecutionTool and python.coSimulation.needsExecutionTool
+    assert native.guid != python.guid
+
+
+def test_valid_and_carries_its_sources(native_fmu):
+    assert validate_fmu(str(native_fmu)) == []
+    md = read_model_description(str(native_fmu))
+    listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
+    assert listed == list(C_FILES)
+    with zipfile.ZipFile(native_fmu) as z:
+        names = set(z.namelist())
+        generated = z.read("sources/quad_model.c").decode()
+    assert {f"sources/{f}" for f in listed} <= names
+    assert f"binaries/{fmpy.platform}/quad_native{fmpy.sharedLibraryExtension}" in names
+    assert {"sources/quad_model.h", "sources/vehicle.h", "sources/quad_guid.h", "sources/fmi2Functions.h"} <= names
+    assert "resources/" not in {n[:10] for n in names}  # no Python inside
+    # the generated C names the core functions it traced
+    for origin in ("integrators.rk4_kernel", "attitude_pid.attitude_control", "Vehicle.outputs",
+                   "position_hold.position_setpoints", "dynamics_quat.normalise"):
+        assert origin in generated, origin
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="needs cmake")
+def test_rebuilt_from_the_fmu_alone_by_fmpy_runs_identically(native_fmu, tmp_path):
+    from fmpy.build import build_platform_binary
+
+    unzipped = tmp_path / "fmu"
+    with zipfile.ZipFile(native_fmu) as z:
+        z.extractall(unzipped)
+    shipped = simulate_dir(str(native_fmu))
+    shutil.rmtree(unzipped / "binaries")
+    (tmp_path / "build").mkdir()
+    build_platform_binary(unzipped, build_dir=tmp_path / "build")
+    assert (unzipped / "binaries" / fmpy.platform / f"quad_native{fmpy.sharedLibraryExtension}").is_file()
+    rebuilt = simulate_dir(str(unzipped))
+    for name in ("x", "z", "phi", "theta", "psi", "omega1_out", "energy"):
+        assert np.allclose(rebuilt[name], shipped[name], rtol=1e-12, atol=1e-12), name
+    assert np.ptp(rebuilt["phi"]) > 0.5
+
+
+def simulate_dir(path: str):
+    return fmpy.simulate_fmu(path, stop_time=2.0, output_interval=0.01, start_values=PAPER,
+                             output=["x", "z", "phi", "theta", "psi", "omega1_out", "energy"])
+
+
+def test_cli_builds_it(tmp_path, capsys):
+    assert main(["build", "--native", "-o", str(tmp_path)]) == 0
+    assert (tmp_path / "quad_native.fmu").is_file()
+    assert "quad_native.fmu" in capsys.readouterr().out
+    assert not (tmp_path / "quad.fmu").exists()
+
+
+def test_cli_names_a_missing_compiler(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-cc")
+    monkeypatch.setenv("PATH", str(tmp_path))  # neither cc, gcc nor clang
+    assert main(["build", "--native", "-o", str(tmp_path / "x.fmu")]) == 2
+    assert "no C compiler" in capsys.readouterr().err
+    assert not Path(tmp_path / "x.fmu").exists()
