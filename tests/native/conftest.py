@@ -33,3 +33,19 @@ def native(native_fmu, native_dir):
     instance = fmuhost.Quad(native_fmu, name="quad_native", unzipdir=native_dir)
     yield instance
     instance.free()
+
+
+def fmu_test_module(name: str):
+    """A module of tests/fmu (its case tables), loaded by path so the tables exist once."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    key = f"_native_uses_{name}"
+    if key not in sys.modules:
+        path = Path(__file__).resolve().parent.parent / "fmu" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(key, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[key] = module
+        spec.loader.exec_module(module)
+    return sys.modules[key]
