@@ -45,6 +45,10 @@ def ensure_fmus(system: Path) -> None:
         source = (ssd.parent / component.get("source", "")).resolve()
         if source.name in specs and source.parent == REPO_ROOT:
             ensure_built(specs[source.name](), source, print)
+        elif source.name == "quad_native.fmu" and source.parent == REPO_ROOT:
+            from .native.build import ensure_native
+
+            ensure_native(source, print)
 
 
 def parse_assignment(text: str) -> tuple[str, str, str]:

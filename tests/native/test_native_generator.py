@@ -1,0 +1,77 @@
+"""The generator traces the core: what the core computes is what the C computes, shared
+subexpressions once, and a change to a core formula shows up in the C without touching
+quadfmu/native (the hook for drag, wind, motor lag and whatever comes next)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from quadfmu.core import backend, dynamics_el
+from quadfmu.native import model
+from quadfmu.native.tracer import Graph, TracingError, tracing
+
+
+def function_text(name: str) -> str:
+    traced = next(f for f in model.traced_functions() if f.name == name)
+    return traced.generate()[0]
+
+
+def test_common_subexpressions_are_computed_once():
+    rhs, rk4 = function_text("quad_rhs_el"), function_text("quad_rk4_el")
+    # one rhs: sin and cos of phi, theta, psi once each; RK4: four stages, each its own angles
+    assert len(re.findall(r"\bsin\(", rhs)) == 3 and len(re.findall(r"\bcos\(", rhs)) == 3
+    assert len(re.findall(r"\bsin\(", rk4)) == 12
+    # parameter-only subexpressions (Iyy - Izz, thrust / m ...) shared across the four stages
+    assert rk4.count("p->Iyy - p->Izz") == 1
+    # four rhs evaluations plus the stage updates (12 states x (3 stages x 2 + 6 final) + 2
+    # step fractions) would be the count without sharing; the parameter-only nodes are shared
+    n_rhs = len(re.findall(r"const (?:double|int) t\d+", rhs))
+    n_rk4 = len(re.findall(r"const (?:double|int) t\d+", rk4))
+    assert 3 * n_rhs < n_rk4 < 4 * n_rhs + 12 * 12 + 2
+
+
+def test_constants_round_trip_exactly():
+    dopri = function_text("quad_dopri_el")
+    assert repr(19372 / 6561) in dopri and repr(-25360 / 2187) in dopri  # the tableau, as Python holds it
+
+
+def test_python_control_flow_on_a_traced_value_is_refused_with_a_reason():
+    g = Graph()
+    x = g.var("x")
+    with pytest.raises(TracingError, match="xm.where"):
+        if x > 0.0:
+            pass
+    with pytest.raises(TracingError, match="needs a float"):
+        math.sin(x)
+
+
+def test_tracing_leaves_the_scalar_namespace_as_it_was():
+    before = dict(vars(backend.SCALAR))
+    with pytest.raises(RuntimeError), tracing():
+        assert backend.SCALAR.sin(0.5) == math.sin(0.5)  # floats still work while tracing
+        raise RuntimeError
+    assert vars(backend.SCALAR) == before
+
+
+def test_a_new_core_term_reaches_the_c(monkeypatch):
+    """A drag force added to the Euler-Lagrange rhs (as issue 13 will) appears in every C
+    function built on that rhs: the rhs, the four integrators."""
+    original = dynamics_el.make_rhs
+
+    def with_drag(p, xm=backend.SCALAR):
+        rhs = original(p, xm)
+
+        def dragged(s, wrench):
+            d = list(rhs(s, wrench))
+            d[3] = d[3] - 0.0123456789 * s[3] / p.m
+            return tuple(d)
+
+        return dragged
+
+    monkeypatch.setattr(dynamics_el, "make_rhs", with_drag)
+    for name in ("quad_rhs_el", "quad_euler_el", "quad_semi_implicit_el", "quad_rk4_el", "quad_dopri_el"):
+        assert "0.0123456789" in function_text(name), name
+    assert "0.0123456789" not in function_text("quad_rhs_quat")
