@@ -1,8 +1,15 @@
-"""quad.fmu speed through fmpy: real-time factors, FMU overhead over the core, and RK45 at equal accuracy.
+"""quad.fmu and quad_native.fmu speed: real-time factors in fmpy and in a C host, FMU overhead
+over the core, and RK45 at equal accuracy.
 
-Run: `python benchmarks/fmu.py` (builds quad.fmu from the working tree into a temporary folder;
-about 25 s). Every figure printed is measured in this run; the issue's targets are printed
+Run: `python benchmarks/fmu.py` (builds both FMUs from the working tree into a temporary folder;
+about a minute). Every figure printed is measured in this run; the issues' targets are printed
 next to them, not asserted.
+
+0. Both FMUs, RK4 h = 1 ms, Euler-Lagrange, the mode 1 step response for 20 s, stepped by an
+   fmpy FMU2Slave loop (doStep, then getReal of six outputs, as a host does): communication
+   steps of 10 ms (bounded by fmpy's cost per call) and 1 s (bounded by the model's own cost),
+   the ratio native / Python; the C host of docs/c_host/ on quad_native.fmu at 10 ms steps, and
+   what one internal step and one fmpy call cost; RK45 on quad_native.fmu over the grid of 3.
 
 1. RK4, h = 1 ms, Euler-Lagrange: the paper's step response in mode 1 for 20 s, through
    fmpy.simulate_fmu with output intervals 0.01 s and 0.1 s. Real-time factor = 20 s / wall time
@@ -31,12 +38,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from quadfmu.core import InitialConditions, Inputs, Params, Vehicle  # noqa: E402
 from quadfmu.fmu.build import build_quad  # noqa: E402
+from quadfmu.native.build import build_native  # noqa: E402
 
 STOP = 20.0
 PAPER = {"phi0": -0.8, "theta0": -0.28, "psi0": 0.0, "dphi0": -0.6, "dtheta0": -2.4, "dpsi0": 3.0}
 RECORD = ("x", "y", "z", "phi", "theta", "psi")
 ATTITUDE = ("phi", "theta", "psi")
 TARGET_RK4, TARGET_OVERHEAD, TARGET_RK45 = 140.0, 1.2, 800.0
+TARGET_NATIVE_FMPY, TARGET_NATIVE_RATIO, TARGET_C_HOST = 1000.0, 50.0, 5000.0
+C_HOST = Path(__file__).resolve().parent.parent / "docs" / "c_host" / "c_host.c"
+C_HOST_STEPS = 20000  # 200 s simulated
 RK45_RTOL = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 RK45_H = (0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5)
 ATTITUDE_TOL = 1e-6
@@ -76,6 +87,119 @@ def core_run(start: dict, interval: float, stop: float = STOP, names=RECORD) -> 
     return {k: rows[:, j] for j, k in enumerate(names)}
 
 
+def step_loop(fmu: str, start: dict, interval: float, stop: float = STOP, names=RECORD):
+    """(wall time of the stepping loop, last outputs): FMU2Slave, doStep + getReal per step."""
+    from fmpy.fmi2 import FMU2Slave
+
+    md = fmpy.read_model_description(fmu)
+    unzipped = fmpy.extract(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="bench")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([vr[k] for k in start], [float(v) for v in start.values()])
+    slave.exitInitializationMode()
+    refs = [vr[n] for n in names]
+    n = int(round(stop / interval))
+    t0 = time.perf_counter()
+    for i in range(n):
+        slave.doStep(i * interval, (i + 1) * interval - i * interval)
+        values = slave.getReal(refs)
+    wall = time.perf_counter() - t0
+    slave.terminate()
+    slave.freeInstance()
+    return wall, values
+
+
+def c_host_run(fmu: str, tmp: Path) -> float | None:
+    """Wall time of C_HOST_STEPS steps of 10 ms in docs/c_host/c_host.c (None without gcc)."""
+    import shutil
+    import subprocess
+    import zipfile
+
+    if shutil.which("gcc") is None:
+        return None
+    exe = tmp / "c_host"
+    subprocess.run(["gcc", "-O2", "-o", str(exe), str(C_HOST), "-ldl", "-I",
+                    str(Path(fmpy.__file__).parent / "c-code")], check=True)
+    unzipped = tmp / "native_unzipped"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(unzipped)
+    md = fmpy.read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    best = math.inf
+    for _ in range(3):
+        out = subprocess.run([str(exe), str(unzipped), md.guid, "quad_native", str(vr["phi0"]), str(vr["z"]),
+                              str(vr["phi"]), str(C_HOST_STEPS)], capture_output=True, text=True, check=True,
+                             env={"PATH": "/usr/bin:/bin"})
+        line = next(s for s in out.stdout.splitlines() if s.startswith("wall="))
+        best = min(best, float(line.split("=")[1].split()[0]))
+    return best
+
+
+def native_section(fmu: str, native: str, tmp: Path) -> None:
+    print(f"0. quad.fmu and quad_native.fmu, RK4, h = 1 ms, Euler-Lagrange, mode 1 step response, {STOP:g} s, "
+          f"FMU2Slave loop (doStep + getReal of {len(RECORD)} outputs per step)")
+    rtf = {}
+    for interval in (0.01, 1.0):
+        for name, path in (("quad.fmu", fmu), ("quad_native.fmu", native)):
+            wall, values = min((step_loop(path, PAPER, interval) for _ in range(3)), key=lambda r: r[0])
+            rtf[name, interval] = STOP / wall
+            print(f"   {name:16s} communication step {interval:5g} s: {wall * 1e3:8.1f} ms = {STOP / wall:8.0f}x "
+                  f"real time (phi at {STOP:g} s: {values[3]:.12f})")
+    ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
+    native_10ms = rtf["quad_native.fmu", 0.01]
+    print(f"   target quad_native >= {TARGET_NATIVE_FMPY:g}x real time in fmpy at 10 ms steps: "
+          f"{verdict(native_10ms >= TARGET_NATIVE_FMPY)} (measured {native_10ms:.0f}x)")
+    print(f"   target native / Python >= {TARGET_NATIVE_RATIO:g} at 1 s steps: {verdict(ratio >= TARGET_NATIVE_RATIO)} "
+          f"(measured {ratio:.0f}; {rtf['quad_native.fmu', 0.01] / rtf['quad.fmu', 0.01]:.0f} at 10 ms steps)")
+    wall = c_host_run(native, tmp)
+    if wall is None:
+        print("   C host: no gcc here, skipped")
+        return
+    simulated = C_HOST_STEPS * 0.01
+    per_internal = wall / (simulated / 1e-3)
+    c_rtf = simulated / wall
+    print(f"   C host (docs/c_host/, nothing preloaded), 10 ms steps, {simulated:g} s: {wall * 1e3:.1f} ms = "
+          f"{c_rtf:.0f}x real time; target >= {TARGET_C_HOST:g}x: {verdict(c_rtf >= TARGET_C_HOST)}")
+    fmpy_call = STOP / rtf["quad_native.fmu", 0.01] / (STOP / 0.01) - wall / C_HOST_STEPS
+    print(f"   where the time goes: one internal step (controller sample + RK4 step + checks) "
+          f"{per_internal * 1e6:.3f} us in C; fmpy's doStep + getReal through ctypes add {fmpy_call * 1e6:.1f} us "
+          f"per communication step")
+
+
+def rk45_grid(name: str, fmu: str, start: dict, reference: dict) -> None:
+    """The RK45 grid on one FMU: every (rtol, h) setting, then the fastest within ATTITUDE_TOL."""
+    fixed, _ = best_of(3, lambda: fmu_run(fmu, PAPER, 0.01, stop=0.01))
+    rk4_time, rk4_res = best_of(2, lambda: fmu_run(fmu, start, 0.1, names=ATTITUDE))
+    print(f"   {name}: RK4 h = 1 ms for comparison: {STOP / rk4_time:.0f}x real time (open loop), "
+          f"attitude error {attitude_error(rk4_res, reference):.1e} rad")
+    results = []
+    print("   rtol    h max   wall s   x real time   attitude error rad")
+    for rtol in RK45_RTOL:
+        for h in RK45_H:
+            s = {**start, "integrator": 4, "rtol": rtol, "h": h}
+            wall, res = best_of(2, lambda s=s: fmu_run(fmu, s, 0.1, names=ATTITUDE))
+            err = attitude_error(res, reference) if len(res) == len(reference["phi"]) else math.inf
+            results.append((wall, rtol, h, err))
+            mark = " ok" if err <= ATTITUDE_TOL else ""
+            print(f"   {rtol:5.0e}  {h:6.3f}  {wall:7.3f}  {STOP / wall:12.0f}   {err:.1e}{mark}")
+    passing = sorted(r for r in results if r[3] <= ATTITUDE_TOL)
+    if not passing:
+        print(f"   {name}: no setting reaches {ATTITUDE_TOL:g} rad; target >= {TARGET_RK45:g}x: NOT met")
+        return
+    _, rtol, h, err = passing[0]
+    loosest = max(r[1] for r in passing)
+    s = {**start, "integrator": 4, "rtol": rtol, "h": h}
+    wall, _ = best_of(3, lambda: fmu_run(fmu, s, 0.1, names=ATTITUDE))
+    print(f"   {name}: fastest within {ATTITUDE_TOL:g} rad: rtol {rtol:g}, h {h:g} s -> {STOP / wall:.0f}x real time "
+          f"(best of 3: {wall:.3f} s; {STOP / max(wall - fixed, 1e-9):.0f}x without the fixed cost of "
+          f"{fixed * 1e3:.1f} ms per simulate_fmu call), attitude error {err:.1e} rad; loosest rtol within "
+          f"{ATTITUDE_TOL:g} rad: {loosest:g}; target >= {TARGET_RK45:g}x: {verdict(STOP / wall >= TARGET_RK45)}")
+
+
 def tumble_start() -> dict:
     p = Params()
     w = math.sqrt((p.m * p.g + 1.0) / (4.0 * p.k))
@@ -93,7 +217,11 @@ def verdict(ok: bool) -> str:
 def main() -> int:
     with tempfile.TemporaryDirectory(prefix="quadfmu_bench_") as tmp:
         fmu = str(build_quad(Path(tmp) / "quad.fmu"))
-        print(f"quad.fmu built from the working tree; Python {sys.version.split()[0]}, fmpy {fmpy.__version__}")
+        native = str(build_native(Path(tmp) / "quad_native.fmu"))
+        print(f"quad.fmu and quad_native.fmu built from the working tree; Python {sys.version.split()[0]}, "
+              f"fmpy {fmpy.__version__}\n")
+        native_section(fmu, native, Path(tmp))
+        print()
         fixed, _ = best_of(3, lambda: fmu_run(fmu, PAPER, 0.01, stop=0.01))
         print(f"fixed cost of one simulate_fmu call (extract, load, instantiate, 1 step): {fixed * 1e3:.1f} ms\n")
 
@@ -119,29 +247,8 @@ def main() -> int:
         check = core_run({**start, "integrator": 3, "h": 5e-5}, 0.1, names=ATTITUDE)
         print(f"   reference: RK4 h = 1e-4 through the core ({t_ref:.1f} s); it differs from RK4 h = 5e-5 by "
               f"{attitude_error(check, reference):.1e} rad")
-        rk4_time, rk4_res = best_of(2, lambda: fmu_run(fmu, start, 0.1, names=ATTITUDE))
-        print(f"   for comparison, RK4 h = 1 ms through the FMU: {STOP / rk4_time:.0f}x real time (open loop), "
-              f"attitude error {attitude_error(rk4_res, reference):.1e} rad")
-        results = []
-        print("   rtol    h max   wall s   x real time   attitude error rad")
-        for rtol in RK45_RTOL:
-            for h in RK45_H:
-                s = {**start, "integrator": 4, "rtol": rtol, "h": h}
-                wall, res = best_of(2, lambda s=s: fmu_run(fmu, s, 0.1, names=ATTITUDE))
-                err = attitude_error(res, reference) if len(res) == len(reference["phi"]) else math.inf
-                results.append((wall, rtol, h, err))
-                mark = " ok" if err <= ATTITUDE_TOL else ""
-                print(f"   {rtol:5.0e}  {h:6.3f}  {wall:7.3f}  {STOP / wall:12.0f}   {err:.1e}{mark}")
-        passing = sorted(r for r in results if r[3] <= ATTITUDE_TOL)
-        if passing:
-            _, rtol, h, err = passing[0]
-            s = {**start, "integrator": 4, "rtol": rtol, "h": h}
-            wall, _ = best_of(3, lambda: fmu_run(fmu, s, 0.1, names=ATTITUDE))
-            print(f"   fastest within {ATTITUDE_TOL:g} rad: rtol {rtol:g}, h {h:g} s -> {STOP / wall:.0f}x real time "
-                  f"(best of 3: {wall:.3f} s; {STOP / (wall - fixed):.0f}x without the fixed cost), attitude error "
-                  f"{err:.1e} rad; target >= {TARGET_RK45:g}x: {verdict(STOP / wall >= TARGET_RK45)}")
-        else:
-            print(f"   no setting reaches {ATTITUDE_TOL:g} rad; target >= {TARGET_RK45:g}x: NOT met")
+        for name, path in (("quad.fmu", fmu), ("quad_native.fmu", native)):
+            rk45_grid(name, path, start, reference)
     return 0
 
 

@@ -32,9 +32,10 @@ MODEL_IDENTIFIER = "quad_native"
 HAND_WRITTEN = Path(__file__).resolve().parent / "c"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 C_FILES = ("quad_model.c", "vehicle.c", "fmi2_quad.c")  # the SourceFiles, in compilation order
-# C99 without GNU extensions: GCC then contracts no a*b+c into a fused multiply-add, so the C
-# rounds exactly as Python does.
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-Wall", "-Wextra")
+# C99 without GNU extensions and no contraction: no a*b+c becomes a fused multiply-add, so the C
+# rounds exactly as Python does. -fno-math-errno changes no result (libm still computes every
+# value; sqrt becomes the instruction), it only drops errno bookkeeping.
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-fno-math-errno", "-Wall", "-Wextra")
 
 
 class NativeBuildError(RuntimeError):
