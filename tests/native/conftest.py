@@ -34,19 +34,3 @@ def native(native_fmu, native_dir):
     yield instance
     instance.free()
 
-
-def fmu_test_module(name: str, folder: str = "fmu"):
-    """A module of tests/<folder> (its case tables, tests, fixtures), loaded by path under a
-    private name, so that both FMUs face the same tables and tests, written once."""
-    import importlib.util
-    import sys
-    from pathlib import Path
-
-    key = f"_native_uses_{folder}_{name}"
-    if key not in sys.modules:
-        path = Path(__file__).resolve().parent.parent / folder / f"{name}.py"
-        spec = importlib.util.spec_from_file_location(key, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[key] = module
-        spec.loader.exec_module(module)
-    return sys.modules[key]

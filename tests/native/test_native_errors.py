@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import fmpy
 import pytest
-from conftest import fmu_test_module
+from borrowed import borrow
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmuhost import FMI_DISCARD, FMI_ERROR, MESSAGES, core_run, core_vehicle, max_deviation
 
 from quadfmu.core import QuadError
 
-errors = fmu_test_module("test_fmu_errors")
+errors = borrow("test_fmu_errors")
 CASES = errors.CASES
 
 def is_setup_error(start: dict) -> bool:

@@ -5,10 +5,10 @@ fixture is swapped to start the bridge on quad_native.fmu."""
 from __future__ import annotations
 
 import pytest
-from conftest import fmu_test_module
+from borrowed import borrow
 
-bridge_fixtures = fmu_test_module("conftest", folder="mavbridge")
-gcs_tests = fmu_test_module("test_mavbridge_gcs", folder="mavbridge")
+bridge_fixtures = borrow("conftest", folder="mavbridge")
+gcs_tests = borrow("test_mavbridge_gcs", folder="mavbridge")
 
 ground_station = bridge_fixtures.ground_station
 vehicle = gcs_tests.vehicle

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import fmu_test_module
+from borrowed import borrow
 from fmpy.fmi1 import FMICallException
 from fmuhost import FMI_ERROR, Quad
 
-state_cases = fmu_test_module("test_fmu_state")
+state_cases = borrow("test_fmu_state")
 CASES, T1, T2, DT, COMM_STEP = (state_cases.CASES, state_cases.T1, state_cases.T2, state_cases.DT,
                                 state_cases.COMM_STEP)
 

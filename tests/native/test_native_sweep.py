@@ -4,13 +4,13 @@ run included (refused at initialisation, with the parameter named)."""
 from __future__ import annotations
 
 import pytest
-from conftest import fmu_test_module
+from borrowed import borrow
 
 from quadfmu.scenarios import load_scenario
 from quadfmu.scenarios.design import design
 from quadfmu.scenarios.sweep import run_sweep
 
-dask_client = fmu_test_module("conftest", folder="scenarios").dask_client
+dask_client = borrow("conftest", folder="scenarios").dask_client
 
 
 @pytest.mark.slow
