@@ -11,8 +11,7 @@ from pathlib import Path
 import fmpy
 import pytest
 from fmpy import read_model_description
-
-from quadfmu.core import InitialConditions, Inputs, Params, Vehicle
+from fmuhost import core_run
 
 C_HOST = Path(__file__).resolve().parents[2] / "docs" / "c_host" / "c_host.c"
 
@@ -42,11 +41,8 @@ def test_c_host_runs_native_fmu_without_python(native_fmu, tmp_path):
     assert out.returncode == 0, out.stderr
     line = next(s for s in out.stdout.splitlines() if s.startswith("t=5 "))
     z, phi = (float(part.split("=")[1]) for part in line.split()[1:3])
-    vehicle = Vehicle(Params(), InitialConditions(euler=(0.3, 0.0, 0.0)))
-    for _ in range(500):
-        vehicle.advance(Inputs(mode=1), 0.01)
-    expected = vehicle.outputs()
-    assert abs(z - expected["z"]) < 1e-6 and abs(phi - expected["phi"]) < 1e-6  # printed with 6 decimals
+    expected = core_run({"phi0": 0.3}, 5.0, 0.01, ["z", "phi"])
+    assert abs(z - expected["z"][-1]) < 1e-6 and abs(phi - expected["phi"][-1]) < 1e-6  # printed with 6 decimals
     assert abs(0.3 - phi) > 0.1  # the controller acted
     assert "terminated" in out.stderr and "freed" in out.stderr
     # the library needs libm and libc only

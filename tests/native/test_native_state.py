@@ -83,20 +83,11 @@ def test_a_foreign_or_truncated_state_is_refused(native):
     native.slave.freeFMUstate(state)
 
 
-def test_many_state_round_trips(native):
-    native.start(**CASES["pid_integral"])
-    native.run(0.2, DT)
-    clock = native.t, native.n
-    state = native.slave.getFMUstate()
-    first = native.run(0.4, DT)
-    for _ in range(2000):
-        s = native.slave.getFMUstate()
-        blob = native.slave.serializeFMUstate(s)
-        native.slave.freeFMUstate(s)
-        s = native.slave.deSerializeFMUstate(blob)
-        native.slave.setFMUstate(s)
-        native.slave.freeFMUstate(s)
-    native.slave.setFMUstate(state)
-    native.slave.freeFMUstate(state)
-    native.t, native.n = clock
-    same(native.run(0.4, DT), first, "after 2000 round trips")
+@pytest.fixture
+def quad(native):
+    """quad.fmu's state tests below take `quad`: here it is quad_native.fmu."""
+    return native
+
+
+# 500 get/serialize/deserialize/set/free cycles, then the run still matches
+test_many_state_round_trips = state_cases.test_many_state_round_trips
