@@ -88,7 +88,7 @@ def core_run(start: dict, interval: float, stop: float = STOP, names=RECORD) -> 
 
 
 def step_loop(fmu: str, start: dict, interval: float, stop: float = STOP, names=RECORD):
-    """(wall time of the stepping loop, last outputs): FMU2Slave, doStep + getReal per step."""
+    """(wall time, CPU time of the stepping loop, last outputs): FMU2Slave, doStep + getReal per step."""
     from fmpy.fmi2 import FMU2Slave
 
     md = fmpy.read_model_description(fmu)
@@ -103,18 +103,18 @@ def step_loop(fmu: str, start: dict, interval: float, stop: float = STOP, names=
     slave.exitInitializationMode()
     refs = [vr[n] for n in names]
     n = int(round(stop / interval))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(n):
         slave.doStep(i * interval, (i + 1) * interval - i * interval)
         values = slave.getReal(refs)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     slave.terminate()
     slave.freeInstance()
-    return wall, values
+    return wall, cpu, values
 
 
-def c_host_run(fmu: str, tmp: Path) -> float | None:
-    """Wall time of C_HOST_STEPS steps of 10 ms in docs/c_host/c_host.c (None without gcc)."""
+def c_host_run(fmu: str, tmp: Path) -> tuple[float, float] | None:
+    """(wall, CPU) time of C_HOST_STEPS steps of 10 ms in docs/c_host/c_host.c (None without gcc)."""
     import shutil
     import subprocess
     import zipfile
@@ -129,45 +129,50 @@ def c_host_run(fmu: str, tmp: Path) -> float | None:
         z.extractall(unzipped)
     md = fmpy.read_model_description(fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    best = math.inf
-    for _ in range(3):
+    best = (math.inf, math.inf)
+    for _ in range(5):
         out = subprocess.run([str(exe), str(unzipped), md.guid, "quad_native", str(vr["phi0"]), str(vr["z"]),
                               str(vr["phi"]), str(C_HOST_STEPS)], capture_output=True, text=True, check=True,
                              env={"PATH": "/usr/bin:/bin"})
-        line = next(s for s in out.stdout.splitlines() if s.startswith("wall="))
-        best = min(best, float(line.split("=")[1].split()[0]))
+        words = next(s for s in out.stdout.splitlines() if s.startswith("wall=")).split()
+        best = (min(best[0], float(words[0].split("=")[1])), min(best[1], float(words[2].split("=")[1])))
     return best
 
 
 def native_section(fmu: str, native: str, tmp: Path) -> None:
     print(f"0. quad.fmu and quad_native.fmu, RK4, h = 1 ms, Euler-Lagrange, mode 1 step response, {STOP:g} s, "
           f"FMU2Slave loop (doStep + getReal of {len(RECORD)} outputs per step)")
-    rtf = {}
+    print("   (wall time; in brackets the process's CPU time, what the figure would be on an idle machine)")
+    rtf, cpu_rtf = {}, {}
     for interval in (0.01, 1.0):
         for name, path in (("quad.fmu", fmu), ("quad_native.fmu", native)):
-            wall, values = min((step_loop(path, PAPER, interval) for _ in range(3)), key=lambda r: r[0])
-            rtf[name, interval] = STOP / wall
+            runs = [step_loop(path, PAPER, interval) for _ in range(5)]
+            wall, cpu, values = min(r[0] for r in runs), min(r[1] for r in runs), runs[-1][2]
+            rtf[name, interval], cpu_rtf[name, interval] = STOP / wall, STOP / cpu
             print(f"   {name:16s} communication step {interval:5g} s: {wall * 1e3:8.1f} ms = {STOP / wall:8.0f}x "
-                  f"real time (phi at {STOP:g} s: {values[3]:.12f})")
+                  f"real time [{STOP / cpu:.0f}x] (phi at {STOP:g} s: {values[3]:.12f})")
     ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
     native_10ms = rtf["quad_native.fmu", 0.01]
     print(f"   target quad_native >= {TARGET_NATIVE_FMPY:g}x real time in fmpy at 10 ms steps: "
           f"{verdict(native_10ms >= TARGET_NATIVE_FMPY)} (measured {native_10ms:.0f}x)")
+    cpu_ratio = cpu_rtf["quad_native.fmu", 1.0] / cpu_rtf["quad.fmu", 1.0]
     print(f"   target native / Python >= {TARGET_NATIVE_RATIO:g} at 1 s steps: {verdict(ratio >= TARGET_NATIVE_RATIO)} "
-          f"(measured {ratio:.0f}; {rtf['quad_native.fmu', 0.01] / rtf['quad.fmu', 0.01]:.0f} at 10 ms steps)")
-    wall = c_host_run(native, tmp)
-    if wall is None:
+          f"(measured {ratio:.0f} [{cpu_ratio:.0f}]; {rtf['quad_native.fmu', 0.01] / rtf['quad.fmu', 0.01]:.0f} "
+          f"at 10 ms steps)")
+    timed = c_host_run(native, tmp)
+    if timed is None:
         print("   C host: no gcc here, skipped")
         return
+    wall, cpu = timed
     simulated = C_HOST_STEPS * 0.01
-    per_internal = wall / (simulated / 1e-3)
     c_rtf = simulated / wall
     print(f"   C host (docs/c_host/, nothing preloaded), 10 ms steps, {simulated:g} s: {wall * 1e3:.1f} ms = "
-          f"{c_rtf:.0f}x real time; target >= {TARGET_C_HOST:g}x: {verdict(c_rtf >= TARGET_C_HOST)}")
-    fmpy_call = STOP / rtf["quad_native.fmu", 0.01] / (STOP / 0.01) - wall / C_HOST_STEPS
-    print(f"   where the time goes: one internal step (controller sample + RK4 step + checks) "
-          f"{per_internal * 1e6:.3f} us in C; fmpy's doStep + getReal through ctypes add {fmpy_call * 1e6:.1f} us "
-          f"per communication step")
+          f"{c_rtf:.0f}x real time [{simulated / cpu:.0f}x]; target >= {TARGET_C_HOST:g}x: "
+          f"{verdict(c_rtf >= TARGET_C_HOST)}")
+    fmpy_call = STOP / cpu_rtf["quad_native.fmu", 0.01] / (STOP / 0.01) - cpu / C_HOST_STEPS
+    print(f"   where the time goes (CPU time): one internal step of 1 ms (controller sample + RK4 step + checks, "
+          f"outputs once per 10 ms) {cpu / (simulated / 1e-3) * 1e6:.3f} us in C; fmpy's doStep + getReal through "
+          f"ctypes add {fmpy_call * 1e6:.1f} us per communication step")
 
 
 def rk45_grid(name: str, fmu: str, start: dict, reference: dict) -> None:

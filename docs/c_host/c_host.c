@@ -50,16 +50,19 @@ int main(int argc, char **argv) {
     fmi2ExitInitializationMode(c);
     fmi2Real values[2];
     fmi2ValueReference refs[2] = {z, phi};
-    struct timespec t0, t1;
+    struct timespec t0, t1, c0, c1; /* wall time, and this process's CPU time (a shared machine) */
     clock_gettime(CLOCK_MONOTONIC, &t0);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
     for (int i = 0; i < steps; ++i) {
         if (fmi2DoStep(c, i * 0.01, 0.01, fmi2True) != fmi2OK) { fprintf(stderr, "doStep failed\n"); return 1; }
         fmi2GetReal(c, refs, 2, values); /* a host reads outputs after every step */
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
     const double wall = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+    const double cpu = (double)(c1.tv_sec - c0.tv_sec) + 1e-9 * (double)(c1.tv_nsec - c0.tv_nsec);
     printf("t=%g z=%.6f phi=%.6f\n", steps * 0.01, values[0], values[1]);
-    printf("wall=%.6f s for %d steps of 10 ms: %.0fx real time\n", wall, steps, steps * 0.01 / wall);
+    printf("wall=%.6f s cpu=%.6f s for %d steps of 10 ms: %.0fx real time\n", wall, cpu, steps, steps * 0.01 / wall);
     fflush(stdout);
     fmi2Terminate(c);
     fprintf(stderr, "terminated\n");
