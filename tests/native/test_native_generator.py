@@ -75,3 +75,29 @@ def test_a_new_core_term_reaches_the_c(monkeypatch):
     for name in ("quad_rhs_el", "quad_euler_el", "quad_semi_implicit_el", "quad_rk4_el", "quad_dopri_el"):
         assert "0.0123456789" in function_text(name), name
     assert "0.0123456789" not in function_text("quad_rhs_quat")
+
+
+def _struct_members(struct: str) -> set[str]:
+    from pathlib import Path
+
+    text = (Path(model.__file__).parent / "c" / "vehicle.h").read_text()
+    body = re.search(r"typedef struct \{([^{}]*)\} " + struct + ";", text).group(1)
+    body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
+    # each declaration: a type, then names separated by commas (maybe with [sizes])
+    return {re.sub(r"\[.*", "", part).split()[-1] for decl in body.split(";") if decl.strip()
+            for part in decl.split(",")}
+
+
+def test_the_hand_written_c_mirrors_the_cores_state_and_inputs():
+    """vehicle.c's structs hold what Vehicle.snapshot() and Inputs hold: when the core gains a
+    state (a motor lag) or an input (motor commands), this names what vehicle.h lacks."""
+    from dataclasses import fields
+
+    from quadfmu.core import Inputs, Vehicle
+
+    snapshot = set(Vehicle().snapshot())
+    members = _struct_members("QuadSnapshot") | {"held"}  # held = has_held, held_speeds, held_saturated
+    assert snapshot <= members, f"QuadSnapshot in vehicle.h lacks {sorted(snapshot - members)}"
+    inputs = {f.name for f in fields(Inputs)}
+    c_inputs = _struct_members("QuadInputs")
+    assert inputs == c_inputs, f"QuadInputs in vehicle.h differs from Inputs: {sorted(inputs ^ c_inputs)}"
