@@ -13,7 +13,7 @@ def _build(args: argparse.Namespace) -> int:
     builders = [("quad.fmu", build_quad)] if not (args.gateway or args.native) or args.all else []
     if args.gateway or args.all:
         builders.append(("mavlink_gateway.fmu", build_gateway))
-    if args.native or args.all:
+    if args.native:  # not part of --all: it needs a C compiler
         from .native.build import build_native
 
         builders.append(("quad_native.fmu", build_native))
@@ -60,7 +60,8 @@ def make_parser() -> argparse.ArgumentParser:
     build.add_argument("--gateway", action="store_true", help="build mavlink_gateway.fmu (instead of quad.fmu)")
     build.add_argument("--native", action="store_true",
                        help="build quad_native.fmu, the model compiled to C (needs a C compiler)")
-    build.add_argument("--all", action="store_true", help="build every FMU")
+    build.add_argument("--all", action="store_true", help="build quad.fmu and mavlink_gateway.fmu (add --native for "
+                                                          "all three)")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
     cosim.add_argument("system", help="a .ssd file or a folder with SystemStructure.ssd (scenarios/ground_station)")
