@@ -106,3 +106,16 @@ def test_ground_contact_agrees(quad_fmu, native_fmu):
     native = runs[1]
     assert native["landed"][0] and not native["landed"][100] and native["landed"][-1]
     assert native["z"].max() > 0.5 and native["z"].min() == 0.0
+
+
+@pytest.mark.parametrize("integrator", [3, 4])
+def test_off_grid_steps_and_a_late_start_agree(quad_fmu, native_fmu, integrator):
+    """Communication points off the internal grid (shortened steps, then back onto the grid), a
+    start time other than 0, and the controller starting inside a step."""
+    start = {**matrix_case(2, 1, integrator, 0.0037), "control_start_time": 1.6042}
+    names = outputs(quad_fmu)
+    runs = [fmpy.simulate_fmu(str(f), start_time=1.5, stop_time=3.5, output_interval=0.0037, step_size=0.0037,
+                              start_values=start, output=names) for f in (quad_fmu, native_fmu)]
+    worst, exact = deviation(*runs, names)
+    assert worst <= TOLERANCE
+    assert runs[1]["time"][0] == 1.5 and np.ptp(runs[1]["z"]) > 0.01
