@@ -113,6 +113,22 @@ def native_model_description(tag: str) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+def documentation() -> str:
+    """documentation/index.html: what the FMU is, how to rebuild it, its variables."""
+    from ..fmu.documentation import variables_table
+    from ..fmu.variables import QUAD_VARIABLES
+
+    return (f"<html><head><meta charset='utf-8'><title>{MODEL_IDENTIFIER}</title></head><body>"
+            f"<h1>{MODEL_IDENTIFIER}: quad.fmu compiled to C</h1>"
+            "<p>Quadcopter of Coleman (2022), corrected: Euler-Lagrange or quaternion dynamics, attitude PID, "
+            "position hold; the same variables and results as quad.fmu. The formulas in sources/quad_model.c are "
+            "generated from quadfmu's Python core; needs libm only. Rebuild for another platform from sources/ "
+            "(C99, the files listed in modelDescription.xml's SourceFiles; keep -ffp-contract=off).</p>"
+            f"<p>Statuses: an invalid setup is fmi2Error at fmi2ExitInitializationMode; a step that cannot be taken "
+            f"(bad input, Euler singularity, divergence) is fmi2Discard with the state unchanged; every reason is "
+            f"logged (category logStatusError).</p><h2>Variables</h2>{variables_table(QUAD_VARIABLES)}</body></html>")
+
+
 def build_native(dest: Path | str = REPO_ROOT / f"{MODEL_IDENTIFIER}.fmu") -> Path:
     """Write quad_native.fmu to `dest`; returns it."""
     dest = Path(dest)
@@ -131,6 +147,7 @@ def build_native(dest: Path | str = REPO_ROOT / f"{MODEL_IDENTIFIER}.fmu") -> Pa
                 z.write(binary, f"binaries/{folder}/{binary.name}")
                 for f in sorted(sources.iterdir()):
                     z.write(f, f"sources/{f.name}")
+                z.writestr("documentation/index.html", documentation())
             partial.replace(dest)
         finally:
             partial.unlink(missing_ok=True)

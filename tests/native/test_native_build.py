@@ -50,7 +50,8 @@ def test_valid_and_carries_its_sources(native_fmu):
         generated = z.read("sources/quad_model.c").decode()
     assert {f"sources/{f}" for f in listed} <= names
     assert f"binaries/{fmpy.platform}/quad_native{fmpy.sharedLibraryExtension}" in names
-    assert {"sources/quad_model.h", "sources/vehicle.h", "sources/quad_guid.h", "sources/fmi2Functions.h"} <= names
+    assert {"sources/quad_model.h", "sources/vehicle.h", "sources/quad_guid.h", "sources/fmi2Functions.h",
+            "documentation/index.html"} <= names
     assert "resources/" not in {n[:10] for n in names}  # no Python inside
     # the generated C names the core functions it traced
     for origin in ("integrators.rk4_kernel", "attitude_pid.attitude_control", "Vehicle.outputs",
