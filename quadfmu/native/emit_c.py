@@ -81,10 +81,10 @@ def reachable(results: list[Sym]) -> list[Sym]:
 
 
 def c_function(name: str, doc: str, arguments: list[Argument], results: list[Argument],
-               values: list[object], graph: Graph, params_type: str = "QuadParams") -> str:
-    """The C text of `void name(const params_type *p, arguments..., results...)`.
-
-    `values` are the traced results, flattened in the order of `results`.
+               values: list[object], graph: Graph, params_type: str = "QuadParams",
+               static: bool = False) -> tuple[str, int]:
+    """The C text of `void name(const params_type *p, arguments..., results...)` and its number
+    of operations. `values` are the traced results, flattened in the order of `results`.
     """
     syms = [graph.lift(v) for v in values]
     expected = sum(r.size for r in results)
@@ -92,7 +92,7 @@ def c_function(name: str, doc: str, arguments: list[Argument], results: list[Arg
         raise ValueError(f"{name}: {len(syms)} traced results for {expected} result slots")
     signature = ", ".join([f"const {params_type} *p", *(a.declaration(False) for a in arguments),
                            *(r.declaration(True) for r in results)])
-    lines = [f"/* {doc} */", f"void {name}({signature})", "{", "    (void)p;"]
+    lines = [f"/* {doc} */", f"{'static ' if static else ''}void {name}({signature})", "{", "    (void)p;"]
     nodes = reachable(syms)
     for s in nodes:
         ctype = "int" if s.kind == TRUTH else "double"

@@ -26,21 +26,39 @@ from ..core.attitude_pid import attitude_control
 from ..core.ground import rest_on_ground_el, rest_on_ground_quaternion
 from ..core.params import Params
 from ..core.position_hold import position_setpoints
-from ..core.rotors import clamp_rotor_speeds, rotor_wrench
+from ..core.rotors import clamp_rotor_speeds
 from ..core.states import el_to_quaternion_state, quaternion_to_el_state
 from ..fmu.variables import INITIAL_NAMES, QUAD_VARIABLES
 from .emit_c import Argument, c_function, c_prototype, literal
-from .tracer import Graph, TracingError, maximum, minimum, tracing
+from .tracer import Graph, SelectorBranch, TracingError, maximum, minimum, tracing
 
 FORMULATIONS = {"el": dynamics_el, "quat": dynamics_quat}  # C suffix -> core module
 WRENCH = Argument("wrench", 4)
 
 
-def symbolic_params(graph: Graph) -> Params:
-    """A Params whose every field is the C expression `p->name` (validation skipped: no values)."""
+def selectors() -> dict[str, tuple]:
+    """Fixed Integer and Boolean parameters that formulas may branch on in Python (`if frame ==
+    X:`), with every value they can take: the Integers params.py enumerates (FORMULATIONS for
+    formulation, FRAMES for frame, ...) and the Booleans. A traced function that branches on one
+    is traced once per value, and a C dispatcher picks the variant at run time."""
+    found = {}
+    for f in fields(Params):
+        table = getattr(params, f.name.upper() + "S", None)
+        if isinstance(table, dict):
+            found[f.name] = tuple(sorted(table))
+        elif f.type in ("bool", bool):
+            found[f.name] = (False, True)
+    return found
+
+
+def symbolic_params(graph: Graph, concrete: dict | None = None) -> Params:
+    """A Params whose fields are the C expressions `p->name`, except the `concrete` selector
+    values (validation skipped: there are no values)."""
+    concrete = concrete or {}
     p = object.__new__(Params)
     for f in fields(Params):
-        object.__setattr__(p, f.name, graph.var(f"p->{f.name}"))
+        value = concrete[f.name] if f.name in concrete else graph.var(f"p->{f.name}")
+        object.__setattr__(p, f.name, value)
     return p
 
 
@@ -56,13 +74,44 @@ class Traced:
     body: Callable
 
     def generate(self) -> tuple[str, int]:
-        graph = Graph()
+        """The C text (variants and their dispatcher where the body branches on a selector) and
+        the number of operations."""
+        variants = self._variants({})
+        if len(variants) == 1:
+            return variants[0][1], variants[0][2]
+        texts = [text for _, text, _ in variants] + [self._dispatcher([c for c, _, _ in variants])]
+        return "\n".join(texts), sum(n for _, _, n in variants)
+
+    def _variants(self, concrete: dict) -> list[tuple[dict, str, int]]:
+        try:
+            return [(concrete, *self._trace(concrete))]
+        except SelectorBranch as branch:
+            name = next(n for n in branch.names if n not in concrete)
+            return [v for value in selectors()[name] for v in self._variants({**concrete, name: value})]
+
+    def _variant_name(self, concrete: dict) -> str:
+        return self.name + "".join(f"__{k}{int(v)}" for k, v in concrete.items())
+
+    def _trace(self, concrete: dict) -> tuple[str, int]:
+        graph = Graph({f"p->{n}": n for n in selectors() if n not in concrete})
         with tracing():
-            p = symbolic_params(graph)
+            p = symbolic_params(graph, concrete)
             args = [a.symbols(graph) for a in self.arguments]
             args = [s[0] if a.size == 1 else s for a, s in zip(self.arguments, args)]
             values = self.body(p, *args)
-        return c_function(self.name, self.doc, list(self.arguments), list(self.results), _flatten(values), graph)
+        name = self._variant_name(concrete)
+        doc = self.doc + "".join(f", {k} = {v}" for k, v in concrete.items())
+        return c_function(name, doc, list(self.arguments), list(self.results), _flatten(values), graph,
+                          static=bool(concrete))
+
+    def _dispatcher(self, variants: list[dict]) -> str:
+        names = ", ".join(["p", *(a.name for a in self.arguments), *(r.name for r in self.results)])
+        lines = [f"/* {self.doc}: the variant for the selector values in *p */", self.prototype()[:-1], "{"]
+        for concrete in variants[:-1]:
+            test = " && ".join(f"p->{k} == {int(v)}" for k, v in concrete.items())
+            lines.append(f"    if ({test}) {{ {self._variant_name(concrete)}({names}); return; }}")
+        lines += [f"    {self._variant_name(variants[-1])}({names});", "}"]
+        return "\n".join(lines) + "\n"
 
     def prototype(self) -> str:
         return c_prototype(self.name, list(self.arguments), list(self.results))
@@ -141,9 +190,9 @@ def traced_functions() -> list[Traced]:
                lambda p, s: quaternion_to_el_state(s)),
         Traced("quad_clamp_rotor_speeds", "rotors.clamp_rotor_speeds to [0, omega_max]", (Argument("omega", 4),),
                (speeds, sat), lambda p, w: clamp_rotor_speeds(*w, p.omega_max)),
-        Traced("quad_rotor_wrench", "rotors.rotor_wrench: (T, tau) from speeds and efficiencies",
+        Traced("quad_rotor_wrench", "Vehicle._wrench (rotors.rotor_wrench): (T, tau) from speeds and efficiencies",
                (Argument("omega", 4), Argument("efficiency", 4)), (WRENCH,),
-               lambda p, w, e: rotor_wrench(*w, *e, p.k, p.l, p.b)),
+               lambda p, w, e: vehicle.Vehicle._wrench(SimpleNamespace(params=p), *w, SimpleNamespace(efficiency=e))),
         Traced("quad_attitude_control", "attitude_pid.attitude_control: one controller sample",
                (Argument("eta", 3), Argument("eta_dot", 3), Argument("eta_ref", 3), Argument("thrust_ref"),
                 Argument("integral", 3), Argument("h")),

@@ -32,12 +32,22 @@ class TracingError(TypeError):
     """A traced function did something that has no C equivalent (branching on a symbolic value)."""
 
 
+class SelectorBranch(Exception):
+    """Python control flow on a value that depends on selectors only (fixed Integer parameters
+    with a known set of values, such as the frame layout): the caller traces once per value."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        super().__init__(f"branch on {', '.join(names)}")
+        self.names = names
+
+
 class Graph:
     """All nodes of one traced function, in creation (hence dependency) order."""
 
-    def __init__(self) -> None:
+    def __init__(self, selectors: dict[str, str] | None = None) -> None:
         self.nodes: list[Sym] = []
         self._index: dict[tuple, Sym] = {}
+        self.selectors = selectors or {}  # C name of an input -> the selector it is
 
     def node(self, op: str, args: tuple, kind: str = REAL, value: object = None) -> Sym:
         key = (op, value if op != "const" else repr(value), *(a.id for a in args))
@@ -128,7 +138,23 @@ class Sym:
     def __and__(self, o): return self._logic("and", self, o)
     def __rand__(self, o): return self._logic("and", o, self)
 
+    def inputs(self) -> set[str]:
+        """C names of the inputs this value depends on."""
+        found, stack, seen = set(), [self], set()
+        while stack:
+            s = stack.pop()
+            if s.id in seen:
+                continue
+            seen.add(s.id)
+            if s.op == "var":
+                found.add(str(s.value))
+            stack.extend(s.args)
+        return found
+
     def __bool__(self) -> bool:
+        inputs = self.inputs()
+        if inputs and inputs <= set(self.graph.selectors):
+            raise SelectorBranch(tuple(sorted(self.graph.selectors[i] for i in inputs)))
         raise TracingError("Python control flow on a traced value (an `if`, `and`, `or` or `not` on it); "
                            "write the formula with xm.where so it runs on arrays and in C alike")
 

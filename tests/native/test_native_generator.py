@@ -101,3 +101,28 @@ def test_the_hand_written_c_mirrors_the_cores_state_and_inputs():
     inputs = {f.name for f in fields(Inputs)}
     c_inputs = _struct_members("QuadInputs")
     assert inputs == c_inputs, f"QuadInputs in vehicle.h differs from Inputs: {sorted(inputs ^ c_inputs)}"
+
+
+def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(monkeypatch, tmp_path):
+    """A formula with `if p.<selector>:` (the X frame's `if frame == X:` is one) is traced once
+    per value, and a C dispatcher picks the variant; the sources still compile."""
+    from quadfmu.core.vehicle import Vehicle
+    from quadfmu.native.build import compile_binary, write_sources
+
+    original = Vehicle._wrench
+
+    def branching(self, w1, w2, w3, w4, inputs):
+        thrust, tx, ty, tz = original(self, w1, w2, w3, w4, inputs)
+        if self.params.ground_contact:  # a Boolean selector: Python control flow on it
+            return thrust, tx, ty, -tz
+        return thrust, tx, ty, tz
+
+    monkeypatch.setattr(Vehicle, "_wrench", branching)
+    text = function_text("quad_rotor_wrench")
+    assert "static void quad_rotor_wrench__ground_contact0(" in text
+    assert "static void quad_rotor_wrench__ground_contact1(" in text
+    assert "if (p->ground_contact == 0) { quad_rotor_wrench__ground_contact0(p, omega, efficiency, wrench); return; }" \
+        in text
+    write_sources(tmp_path / "sources")
+    compile_binary(tmp_path / "sources", tmp_path / "quad_native.so")
+    assert (tmp_path / "quad_native.so").stat().st_size > 10000
