@@ -9,6 +9,8 @@ The cases are quad.fmu's (tests/fmu/test_fmu_errors.py), so both FMUs face the s
 
 from __future__ import annotations
 
+import math
+
 import fmpy
 import pytest
 from borrowed import borrow
@@ -113,3 +115,41 @@ def test_wrong_guid_or_interface_is_refused(native_fmu, native_dir):
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="wrong_guid")
     with pytest.raises(Exception, match="[Ii]nstantiat"):
         slave.instantiate()
+
+
+def _bad_setups():
+    """One bad value at a time for every parameter and initial value the core validates."""
+    from dataclasses import fields
+
+    from quadfmu.core import Params
+
+    cases = []
+    for f in fields(Params):
+        if f.type in ("float", float):
+            cases += [{f.name: v} for v in (0.0, -1.0, math.nan, math.inf, 2.0)]
+    cases += [{"formulation": 0}, {"formulation": 3}, {"integrator": 0}, {"integrator": 5}, {"Ixx": 0.02},
+              {"Iyy": 0.02}, {"max_tilt": 1.6}, {"rtol": 1.0}, {"theta0": -math.pi / 2}, {"dpsi0": math.inf},
+              {"control_start_time": math.nan}]
+    return cases
+
+
+def test_every_setup_the_core_refuses_the_native_fmu_refuses_in_the_same_words(native):
+    """The hand-written validation in vehicle.c against the core's, value by value: after a
+    merge that adds a parameter rule to the core, this names the case the C lacks."""
+    refused = 0
+    for start in _bad_setups():
+        try:
+            core_vehicle(start)
+            expected = None
+        except QuadError as error:
+            expected = str(error)
+        native.reset()
+        mark = len(MESSAGES)
+        if expected is None:
+            native.start(**start)
+            continue
+        with pytest.raises(FMICallException):
+            native.start(**start)
+        assert reasons(native, mark)[-1] == f"invalid model setup: {expected}", start
+        refused += 1
+    assert refused > 60
