@@ -26,6 +26,7 @@ next to them, not asserted.
 from __future__ import annotations
 
 import math
+import shutil
 import sys
 import tempfile
 import time
@@ -90,6 +91,7 @@ def core_run(start: dict, interval: float, stop: float = STOP, names=RECORD) -> 
 def step_loop(fmu: str, start: dict, interval: float, stop: float = STOP, names=RECORD):
     """(wall time, CPU time of the stepping loop, last outputs): FMU2Slave, doStep + getReal per step."""
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.simulation import apply_start_values
 
     md = fmpy.read_model_description(fmu)
     unzipped = fmpy.extract(fmu)
@@ -99,7 +101,7 @@ def step_loop(fmu: str, start: dict, interval: float, stop: float = STOP, names=
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
-    slave.setReal([vr[k] for k in start], [float(v) for v in start.values()])
+    apply_start_values(slave, md, dict(start))  # each by its type: quad_native refuses a Real for an Integer
     slave.exitInitializationMode()
     refs = [vr[n] for n in names]
     n = int(round(stop / interval))
@@ -110,12 +112,12 @@ def step_loop(fmu: str, start: dict, interval: float, stop: float = STOP, names=
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     slave.terminate()
     slave.freeInstance()
+    shutil.rmtree(unzipped, ignore_errors=True)
     return wall, cpu, values
 
 
 def c_host_run(fmu: str, tmp: Path) -> tuple[float, float] | None:
     """(wall, CPU) time of C_HOST_STEPS steps of 10 ms in docs/c_host/c_host.c (None without gcc)."""
-    import shutil
     import subprocess
     import zipfile
 
@@ -199,10 +201,12 @@ def rk45_grid(name: str, fmu: str, start: dict, reference: dict) -> None:
     loosest = max(r[1] for r in passing)
     s = {**start, "integrator": 4, "rtol": rtol, "h": h}
     wall, _ = best_of(3, lambda: fmu_run(fmu, s, 0.1, names=ATTITUDE))
+    loop = min(step_loop(fmu, s, 0.1, names=ATTITUDE)[0] for _ in range(3))
     print(f"   {name}: fastest within {ATTITUDE_TOL:g} rad: rtol {rtol:g}, h {h:g} s -> {STOP / wall:.0f}x real time "
           f"(best of 3: {wall:.3f} s; {STOP / max(wall - fixed, 1e-9):.0f}x without the fixed cost of "
           f"{fixed * 1e3:.1f} ms per simulate_fmu call), attitude error {err:.1e} rad; loosest rtol within "
-          f"{ATTITUDE_TOL:g} rad: {loosest:g}; target >= {TARGET_RK45:g}x: {verdict(STOP / wall >= TARGET_RK45)}")
+          f"{ATTITUDE_TOL:g} rad: {loosest:g}; target >= {TARGET_RK45:g}x: {verdict(STOP / wall >= TARGET_RK45)}; "
+          f"in an FMU2Slave loop at 0.1 s steps: {STOP / loop:.0f}x")
 
 
 def tumble_start() -> dict:
