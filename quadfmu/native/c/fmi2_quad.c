@@ -143,6 +143,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 {
     Instance *m = (Instance *)c;
     if (!m) return fmi2Error;
+    if (nCategories && !categories) return ERROR(m, "fmi2SetDebugLogging: %zu categories, no array", nCategories);
     for (size_t i = 0; i < nCategories; ++i)
         if (!categories[i] || (strcmp(categories[i], "logStatusWarning") && strcmp(categories[i], "logStatusError") &&
                                strcmp(categories[i], "logAll")))
