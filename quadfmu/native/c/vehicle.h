@@ -40,7 +40,7 @@ typedef struct {
     double open_speeds[4], open_wrench[4];
 } QuadVehicle;
 
-/* Params.validate; `values` gives the names' variables for messages. */
+/* Params.validate, with its messages. */
 QuadResult quad_validate_params(const QuadParams *p, char *message);
 QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double initial[12], double control_start_time,
                              double start_time, char *message);
