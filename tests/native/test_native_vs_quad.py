@@ -6,11 +6,12 @@ two agree bit for bit (printed)."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import fmpy
 import numpy as np
 import pytest
-from fmuhost import hover_omega
+from fmuhost import Quad, hover_omega
 
 from quadfmu.scenarios import run_scenario, scenario_names
 
@@ -34,9 +35,9 @@ def outputs(fmu) -> list[str]:
 def deviation(a: np.ndarray, b: np.ndarray, names) -> tuple[float, bool]:
     """(largest |a - b| / max(1, |a|) over names, bit-identical?)"""
     worst, exact = 0.0, True
-    assert len(a) == len(b)
     for n in names:
-        x, y = a[n].astype(float), b[n].astype(float)
+        x, y = np.asarray(a[n], dtype=float), np.asarray(b[n], dtype=float)
+        assert x.shape == y.shape, n
         exact &= np.array_equal(x, y, equal_nan=True)
         d = np.abs(x - y) / np.maximum(1.0, np.abs(x))
         worst = max(worst, np.inf if np.isnan(d).any() else float(d.max()))
@@ -71,13 +72,31 @@ def matrix_case(mode, formulation, integrator, dt):
 MATRIX = list(itertools.product((0, 1, 2), (1, 2), (1, 2, 3, 4), (0.001, 0.004, 0.05)))
 
 
+def run_sampled(fmu, start: dict, dt: float, stop: float, every: int) -> dict:
+    """Step by dt in fmpy (FMU2Slave), all outputs read after every `every` steps: reading 48
+    outputs from quad.fmu costs six times its doStep, so the 1 ms cases read every 10 ms."""
+    quad = Quad(fmu, name=f"matrix_{Path(fmu).stem}")
+    try:
+        quad.start(**start)
+        rows = [[quad.t, *quad.get(*quad.outputs)]]
+        for i in range(int(round(stop / dt))):
+            quad.step(dt)
+            if (i + 1) % every == 0:
+                rows.append([quad.t, *quad.get(*quad.outputs)])
+        data = np.array(rows, dtype=float)
+        return {n: data[:, j] for j, n in enumerate(["time", *quad.outputs])}
+    finally:
+        quad.free()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mode,formulation,integrator,dt", MATRIX)
 def test_matrix_agrees_over_10_s(quad_fmu, native_fmu, mode, formulation, integrator, dt):
-    python, native, names = run_both(quad_fmu, native_fmu, matrix_case(mode, formulation, integrator, dt), dt, 10.0)
-    worst, exact = deviation(python, native, names)
+    start, every = matrix_case(mode, formulation, integrator, dt), max(1, round(0.01 / dt))
+    python, native = (run_sampled(f, start, dt, 10.0, every) for f in (quad_fmu, native_fmu))
+    worst, exact = deviation(python, native, outputs(quad_fmu))
     print(f"mode {mode} formulation {formulation} integrator {integrator} dt {dt}: {worst:.1e}, exact {exact}")
-    assert python["time"][-1] == pytest.approx(10.0)
+    assert python["time"][-1] == pytest.approx(10.0) and len(python["time"]) > 200
     assert worst <= TOLERANCE
 
 
