@@ -235,6 +235,15 @@ class FmuHost:
             self.slave.setInteger([self._vr_mode], [int(inputs.get("mode", 0))])
         self._last_inputs = dict(inputs)
 
+    def set_reals(self, refs: list[int], values: list[float]) -> None:
+        """Set Real variables by value reference (the plant's motor commands, every step)."""
+        self.slave.setReal(refs, values)
+
+    def restart(self) -> None:
+        """Back to home at time 0: a new flight (an external autopilot restarted)."""
+        self.time = 0.0
+        self.reset()
+
     def validate_parameter(self, name: str, value: float) -> str:
         """Why `name = value` cannot be applied to the running FMU, or "" if it can."""
         v = self.vars.get(name)

@@ -41,7 +41,8 @@ def attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p: Params, h, 
     c_eta_dot = coriolis_product(sph, cph, sth, cth, dph, dth, dps, dph, dth, dps, p.Ixx, p.Iyy, p.Izz)
     tx, ty, tz = torque_for_euler_acceleration(sph, cph, sth, cth, u0, u1, u2, c_eta_dot, p.Ixx, p.Iyy, p.Izz)
     thrust = xm.where(thrust_ref > 0.0, thrust_ref, p.m * p.g / xm.maximum(cth * cph, MIN_TILT_COSINE))
-    w1, w2, w3, w4, saturated = rotor_speeds_for_wrench(thrust, tx, ty, tz, p.k, p.l, p.b, p.omega_max, xm)
+    w1, w2, w3, w4, saturated = rotor_speeds_for_wrench(thrust, tx, ty, tz, p.k, p.l, p.b, p.omega_max, xm,
+                                                         p.frame, p.spin_direction)
     lim = p.i_limit
     hold = xm.where(saturated, 0.0, h)
     new_integral = (

@@ -13,6 +13,7 @@ from .errors import ParameterError
 SINGULARITY_COS = 1e-3
 
 FORMULATIONS = {1: "euler_lagrange", 2: "quaternion"}
+FRAMES = {1: "plus", 2: "x"}
 INTEGRATORS = {1: "euler", 2: "semi_implicit_euler", 3: "rk4", 4: "rk45"}
 
 
@@ -46,6 +47,14 @@ class Params:
     formulation: int = 1
     integrator: int = 3
     ground_contact: bool = False
+    # --- frame and motors (external autopilots, issue 9); the defaults are the paper's ---
+    frame: int = 1  # 1 = plus (the paper's), 2 = X (rotors.py)
+    spin_direction: int = 1  # 1 = rotors 1 and 3 clockwise seen from above (the paper's), -1 = mirrored
+    motor_tau_up: float = 0.0  # s, first-order motor lag while speeding up; 0 = instant
+    motor_tau_down: float = 0.0  # s, while slowing down
+    motor_min: float = 0.0  # mode 3: command below which a rotor makes no thrust (motors.py)
+    motor_max: float = 1.0  # mode 3: command giving omega_max
+    motor_expo: float = 0.0  # mode 3: thrust curve, 0 = thrust linear in the command (PX4)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -66,7 +75,8 @@ class Params:
 
 
 _POSITIVE = ("m", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "h", "rtol", "max_tilt")
-_NON_NEGATIVE = ("g", "kp", "ki", "kd", "i_limit", "kp_xy", "kd_xy", "kp_z", "kd_z")
+_NON_NEGATIVE = ("g", "kp", "ki", "kd", "i_limit", "kp_xy", "kd_xy", "kp_z", "kd_z", "motor_tau_up",
+                 "motor_tau_down", "motor_min", "motor_expo")
 
 
 def validate(p: Params) -> None:
@@ -95,3 +105,11 @@ def validate(p: Params) -> None:
         raise ParameterError("max_tilt", p.max_tilt, "must be < pi/2")
     if p.rtol >= 1.0:
         raise ParameterError("rtol", p.rtol, "must be < 1")
+    if p.frame not in FRAMES:
+        raise ParameterError("frame", p.frame, f"must be one of {sorted(FRAMES)} (1 = plus, 2 = X)")
+    if p.spin_direction not in (1, -1):
+        raise ParameterError("spin_direction", p.spin_direction, "must be 1 or -1")
+    if not p.motor_min < p.motor_max <= 1.0:
+        raise ParameterError("motor_max", p.motor_max, f"must be in (motor_min = {p.motor_min}, 1]")
+    if p.motor_expo > 1.0:
+        raise ParameterError("motor_expo", p.motor_expo, "must be in [0, 1]")

@@ -16,7 +16,7 @@ import numpy as np
 from . import dynamics_el, dynamics_quat
 from .attitude_pid import attitude_control
 from .backend import ARRAY
-from .errors import ParameterError
+from .errors import InputError, ParameterError
 from .ground import rest_on_ground_el, rest_on_ground_quaternion
 from .integrators import euler_kernel, rk4_kernel
 from .params import Params
@@ -51,20 +51,27 @@ def simulate(params: Params, initial: InitialConditions, inputs: Inputs | Callab
     return record
 
 
+# Parameters that select code paths rather than numbers: one value for the whole batch.
+_UNIFORM = ("formulation", "integrator", "ground_contact", "h", "frame", "spin_direction", "motor_tau_up",
+            "motor_tau_down")
+
+
 def stack_params(params: Params | list[Params], n: int) -> SimpleNamespace:
     """One namespace whose numeric fields are arrays of length n (each Params validated)."""
     plist = params if isinstance(params, list) else [params] * n
     if len(plist) != n:
         raise ParameterError("params", len(plist), f"need {n} parameter sets")
-    for name in ("formulation", "integrator", "ground_contact", "h"):
+    for name in _UNIFORM:
         if len({getattr(q, name) for q in plist}) != 1:
             raise ParameterError(name, "varies", "must be the same for every vehicle of a batch")
+    if plist[0].motor_tau_up > 0.0 or plist[0].motor_tau_down > 0.0:
+        raise ParameterError("motor_tau_up", plist[0].motor_tau_up, "the batch path has no motor lag (use 0)")
     if plist[0].integrator not in (1, 3):
         raise ParameterError("integrator", plist[0].integrator, "the batch path supports 1 (Euler) and 3 (RK4)")
     out = {}
     for f in fields(Params):
         values = [getattr(q, f.name) for q in plist]
-        out[f.name] = values[0] if f.name in ("formulation", "integrator", "ground_contact", "h") \
+        out[f.name] = values[0] if f.name in _UNIFORM \
             else np.array(values, dtype=float)
     return SimpleNamespace(**out)
 
@@ -89,6 +96,8 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     size = len(module.STATE_NAMES)
     kernel = rk4_kernel(size) if p.integrator == 3 else euler_kernel(size)
     u = _broadcast_inputs(inputs, n)
+    if (u["mode"] == 3).any():
+        raise InputError("mode", 3, "the batch path runs modes 0, 1 and 2 (motor commands need the FMU)")
     s = tuple(initial_el)
     if quaternion:
         s = el_to_quaternion_state(s, ARRAY)
@@ -121,7 +130,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
             speeds, _, new_integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p, h, ARRAY)
             w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
             integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
-        wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b)
+        wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b, p.frame, p.spin_direction)
         s = kernel(rhs, s, wrench, h)
         if quaternion:
             s = dynamics_quat.normalise(s, ARRAY)

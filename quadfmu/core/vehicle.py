@@ -1,8 +1,10 @@
 """One closed-loop quadcopter: rotors, controllers, dynamics and integrator stepped together.
 
 This is what the FMU adapter wraps. Modes (interface.md): 0 = rotor speeds from the inputs,
-1 = attitude PID, 2 = position hold. The controller samples once per internal step `h` and its
-rotor speeds are held over that step. Before `control_start_time` modes 1 and 2 run open loop.
+1 = attitude PID, 2 = position hold, 3 = normalised motor commands from an external autopilot
+(motors.py). The controller samples once per internal step `h` and its rotor speeds are held
+over that step. Before `control_start_time` modes 1 and 2 run open loop. With a motor lag the
+applied rotor speeds follow the commanded ones once per internal step.
 """
 
 from __future__ import annotations
@@ -24,12 +26,15 @@ from .frames import (
 )
 from .ground import rest_on_ground_el, rest_on_ground_quaternion
 from .integrators import euler_kernel, rk4_kernel, rk45_advance, semi_implicit_euler_step
+from .motors import lagged_speeds, rotor_speed_for_command
 from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
+from .sensors import SensorConfig, SensorModel
 from .states import el_to_quaternion_state, quaternion_to_el_state
 
-MODES = (0, 1, 2)
+MODES = (0, 1, 2, 3)
+MOTOR_COMMANDS = 3  # the mode in which `motors` drive the rotors
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
@@ -46,6 +51,7 @@ class Inputs:
     thrust_ref: float = 0.0
     position_ref: tuple = (0.0, 0.0, 0.0)
     efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
+    motors: tuple = (0.0, 0.0, 0.0, 0.0)  # mode 3: normalised commands in [0, 1], clamped there
 
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
@@ -56,6 +62,7 @@ class Inputs:
             *zip(("phi_ref", "theta_ref", "psi_ref"), self.eta_ref),
             *zip(("x_ref", "y_ref", "z_ref"), self.position_ref),
             *zip(("efficiency1", "efficiency2", "efficiency3", "efficiency4"), self.efficiency),
+            *zip(("motor1", "motor2", "motor3", "motor4"), self.motors),
             ("thrust_ref", self.thrust_ref),
         )
         for name, v in named:
@@ -92,9 +99,11 @@ class Vehicle:
     initial: InitialConditions = field(default_factory=InitialConditions)
     control_start_time: float = 0.0
     start_time: float = 0.0
+    sensor_config: SensorConfig = field(default_factory=SensorConfig)
 
     def __post_init__(self) -> None:
         p = self.params
+        self.sensors = SensorModel(self.sensor_config)
         self.quaternion = p.formulation == 2
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(p)
@@ -129,6 +138,8 @@ class Vehicle:
         self._open_loop = None  # the open-loop command of the current advance() call
         if self.params.ground_contact:
             self._ground()
+        self.sensors.reset()
+        self.sensors.sample(self.t, 0.0, self.state[0:3], self.state[3:6])
 
     def snapshot(self) -> dict:
         """Everything that determines the future, as JSON-able data (floats round-trip exactly)."""
@@ -137,6 +148,7 @@ class Vehicle:
             "rk45_h": self.rk45_h, "saturated": self.saturated, "omega_applied": list(self.omega_applied),
             "wrench": list(self.wrench), "landed": self.landed,
             "held": None if self.held is None else [list(self.held[0]), self.held[1]],
+            "sensors": self.sensors.snapshot(),
         }
 
     def restore(self, snap: dict) -> None:
@@ -152,6 +164,7 @@ class Vehicle:
         self.landed = snap["landed"]
         held = snap["held"]
         self.held = None if held is None else (tuple(held[0]), held[1])
+        self.sensors.restore(snap["sensors"])
 
     # --- stepping -----------------------------------------------------------------------
     def advance(self, inputs: Inputs, duration: float) -> None:
@@ -167,6 +180,7 @@ class Vehicle:
         try:
             self._advance(inputs, duration)
             self._check()
+            self.sensors.sample(self.t, duration, self.state[0:3], self.state[3:6])
         except Exception:
             self.restore(before)
             raise
@@ -181,11 +195,12 @@ class Vehicle:
         slack = 1e-9 * h
         saturated = False
         self._open_loop = None
+        lagged = self._lagged()
         while end - self.t > slack:
-            open_loop = inputs.mode == 0 or self.t < self.control_start_time - slack
-            if p.integrator == 4 and open_loop:
+            open_loop = inputs.mode in (0, MOTOR_COMMANDS) or self.t < self.control_start_time - slack
+            if p.integrator == 4 and open_loop and not lagged:
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
-                target = end if inputs.mode == 0 else min(end, self.control_start_time)
+                target = end if inputs.mode in (0, MOTOR_COMMANDS) else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
                 self.t = target
                 self.steps = int((self.t - self.start_time) / h + 1e-9)
@@ -201,7 +216,7 @@ class Vehicle:
 
     def set_params(self, params: Params) -> None:
         """Change tunable parameters mid-run; the state is kept."""
-        fixed = ("formulation", "integrator", "h", "rtol", "ground_contact")
+        fixed = ("formulation", "integrator", "h", "rtol", "ground_contact", "frame", "spin_direction")
         for name in fixed:
             if getattr(params, name) != getattr(self.params, name):
                 raise InputError(name, getattr(params, name), "is fixed after initialisation")
@@ -209,15 +224,28 @@ class Vehicle:
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(params)
 
+    def _lagged(self) -> bool:
+        return self.params.motor_tau_up > 0.0 or self.params.motor_tau_down > 0.0
+
+    def _open_loop_speeds(self, inputs: Inputs) -> tuple:
+        """Commanded rotor speeds and saturation of modes 0 and 3 (and of 1, 2 before the controller starts)."""
+        p = self.params
+        if inputs.mode == MOTOR_COMMANDS:
+            speeds = tuple(rotor_speed_for_command(c, p.omega_max, p.motor_min, p.motor_max, p.motor_expo)
+                           for c in inputs.motors)
+            return speeds, any(not 0.0 <= c <= 1.0 for c in inputs.motors)
+        w1, w2, w3, w4 = inputs.omega
+        w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
+        return (w1, w2, w3, w4), saturated
+
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
-        if inputs.mode == 0 or self.t < self.control_start_time - 1e-9 * p.h:
+        if inputs.mode in (0, MOTOR_COMMANDS) or self.t < self.control_start_time - 1e-9 * p.h:
             # Open loop: the command depends on the inputs only, so once per advance() call.
             command = self._open_loop
             if command is None:
-                w1, w2, w3, w4 = inputs.omega
-                w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
-                command = self._open_loop = ((w1, w2, w3, w4), self._wrench(w1, w2, w3, w4, inputs), saturated)
+                speeds, saturated = self._open_loop_speeds(inputs)
+                command = self._open_loop = (speeds, self._wrench(*speeds, inputs), saturated)
             self.held = None
         elif self.t - (self.start_time + self.steps * p.h) <= 1e-9 * p.h or self.held is None:
             # The controller samples on the grid only; in between, its command is held.
@@ -226,7 +254,11 @@ class Vehicle:
         else:
             speeds, saturated = self.held
             command = (speeds, self._wrench(*speeds, inputs), saturated)
-        self.omega_applied, wrench, saturated = command
+        speeds, wrench, saturated = command
+        if self._lagged():
+            speeds = lagged_speeds(self.omega_applied, speeds, h, p.motor_tau_up, p.motor_tau_down)
+            wrench = self._wrench(*speeds, inputs)
+        self.omega_applied = speeds
         self.wrench = wrench
         s = self.state
         if self._fixed_step is not None:
@@ -251,7 +283,7 @@ class Vehicle:
     def _wrench(self, w1, w2, w3, w4, inputs: Inputs) -> tuple:
         p = self.params
         e1, e2, e3, e4 = inputs.efficiency
-        return rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b)
+        return rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b, p.frame, p.spin_direction)
 
     def _control(self, inputs: Inputs, h: float):
         p = self.params
@@ -310,9 +342,17 @@ class Vehicle:
         }
         for i, w in enumerate(self.omega_applied, start=1):
             out[f"omega{i}_out"] = w
-        for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l), start=1):
+        for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l, p.frame), start=1):
             out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
+        out.update(self.sensors.readings(self.acceleration(), p.g, rot, (wp, wq, wr), self.sensor_config.home_alt + z))
         return out
+
+    def acceleration(self) -> tuple:
+        """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
+        a = self._rhs(self.state, self.wrench)[3:6]
+        if self.landed and a[2] <= 0.0:
+            return (0.0, 0.0, 0.0)
+        return a
 
 
 def total_energy(p: Params, velocity, rates, z) -> float:

@@ -46,8 +46,11 @@ class FmuSpec:
 
 def model_sources() -> tuple[tuple[Path, str], ...]:
     """What every FMU of this project carries: the physics core and the table-driven slave base."""
+    import pymap3d  # pure Python (numpy optional): the GPS output's WGS-84 conversion travels along
+
     fmu = PACKAGE_ROOT / "fmu"
     return (
+        (Path(pymap3d.__file__).resolve().parent, "pymap3d"),
         (PACKAGE_ROOT / "core", "core"),
         (fmu / "__init__.py", "fmu/__init__.py"),
         (fmu / "adapter.py", "fmu/adapter.py"),
@@ -76,7 +79,8 @@ def _source_files(spec: FmuSpec):
     for src, dest in spec.sources:
         if src.is_dir():
             for f in sorted(src.rglob("*.py")):
-                yield f, f"{dest}/{f.relative_to(src).as_posix()}"
+                if "tests" not in f.relative_to(src).parts:  # a vendored library's own tests stay behind
+                    yield f, f"{dest}/{f.relative_to(src).as_posix()}"
         else:
             yield src, dest
 
@@ -151,6 +155,7 @@ def _forget_build_imports(folder: Path, module: str, package: str, loaded: set) 
 def private_imports(source: str, package: str) -> str:
     """Point absolute imports of this project's packages at the vendored copy."""
     source = re.sub(r"^from quadfmu\.", f"from {package}.", source, flags=re.M)
+    source = re.sub(r"^import pymap3d$", f"from {package} import pymap3d", source, flags=re.M)
     return re.sub(r"^from mavbridge\.", f"from {package}.mavbridge.", source, flags=re.M)
 
 
@@ -194,6 +199,8 @@ def model_description(spec: FmuSpec, tag: str) -> bytes:
     units = ET.SubElement(root, "UnitDefinitions")
     for name in used:
         unit = ET.SubElement(units, "Unit", {"name": name})
+        if UNITS[name] is None:  # not a product of integer powers of SI units (noise densities)
+            continue
         base = dict(UNITS[name])
         factor = base.pop("factor", None)
         attrib = {k: str(e) for k, e in base.items()}

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle
+from ..core.sensors import SensorConfig
 from .adapter import TableSlave
 from .variables import INITIAL_NAMES, QUAD_VARIABLES
 
 _PARAM_NAMES = tuple(f for f in Params.__dataclass_fields__)
+_SENSOR_NAMES = tuple(f.name for f in fields(SensorConfig))
 _NO_VALUE = {"Real": float("nan"), "Boolean": False, "Integer": 0}
 
 
@@ -54,7 +58,8 @@ class QuadSlave(TableSlave):
         initial = InitialConditions(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), tuple(v[9:12]))
         if control_start_time is None:
             control_start_time = float(self.values["control_start_time"])
-        return Vehicle(params or self._params(), initial, control_start_time, self.start_time)
+        sensors = SensorConfig(**{n: self.values[n] for n in _SENSOR_NAMES})
+        return Vehicle(params or self._params(), initial, control_start_time, self.start_time, sensors)
 
     def _inputs(self) -> Inputs:
         g = self.values
@@ -65,6 +70,7 @@ class QuadSlave(TableSlave):
             thrust_ref=g["thrust_ref"],
             position_ref=(g["x_ref"], g["y_ref"], g["z_ref"]),
             efficiency=(g["efficiency1"], g["efficiency2"], g["efficiency3"], g["efficiency4"]),
+            motors=(g["motor1"], g["motor2"], g["motor3"], g["motor4"]),
         )
 
     # --- lifecycle ----------------------------------------------------------------------

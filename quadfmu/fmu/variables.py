@@ -40,6 +40,16 @@ UNITS = {
     "1/s2": {"s": -2},
     "1/s3": {"s": -3},
     "deg": {"rad": 1, "factor": 0.017453292519943295},
+    # sensors (issue 9)
+    "T": {"kg": 1, "s": -2, "A": -1},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+    "K": {"K": 1},
+    "Hz": {"s": -1},
+    # noise densities: square roots of hertz have no integer SI exponents, so no BaseUnit
+    "rad/s/sqrt(Hz)": None,
+    "rad/s2/sqrt(Hz)": None,
+    "m/s2/sqrt(Hz)": None,
+    "m/s3/sqrt(Hz)": None,
 }
 
 
@@ -98,8 +108,36 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _p("h", "s", 0.001, "internal fixed step and controller sample period (max step for RK45)", "fixed"),
     _p("rtol", "1", 1e-6, "RK45 relative tolerance", "fixed"),
     _p("ground_contact", None, False, "ground plane at z = 0 (the paper has none)", "fixed", "Boolean"),
+    # --- frame, motors and sensors for external autopilots (issue 9) ---
+    _p("frame", None, 1, "rotor layout: 1 = plus (the paper's), 2 = X (rotor i at i*90 - 45 deg)", "fixed", "Integer"),
+    _p("spin_direction", None, 1, "1 = rotors 1 and 3 spin clockwise seen from above (the paper's), -1 = mirrored",
+       "fixed", "Integer"),
+    _p("motor_tau_up", "s", 0.0, "motor lag time constant while speeding up; 0 = instant"),
+    _p("motor_tau_down", "s", 0.0, "motor lag time constant while slowing down; 0 = instant"),
+    _p("motor_min", "1", 0.0, "mode 3: motor command below which a rotor makes no thrust"),
+    _p("motor_max", "1", 1.0, "mode 3: motor command that gives omega_max"),
+    _p("motor_expo", "1", 0.0, "mode 3: thrust curve (1-e) u + e u^2 of the command; 0 = thrust linear (PX4)"),
+    _p("home_lat", "deg", 47.397742, "home latitude (WGS-84) of the GPS output", "fixed"),
+    _p("home_lon", "deg", 8.545594, "home longitude (WGS-84)", "fixed"),
+    _p("home_alt", "m", 488.0, "home altitude above mean sea level (barometer and GPS)", "fixed"),
+    _p("mag_north", "T", 2.15231e-05, "earth field at home, north (WMM2025, PX4 SITL home, 2026.0)", "fixed"),
+    _p("mag_east", "T", 1.3340e-06, "earth field at home, east", "fixed"),
+    _p("mag_down", "T", 4.32900e-05, "earth field at home, down", "fixed"),
+    _p("sensor_noise", None, False, "sensor noise and bias random walk on (false: ideal sensors)", "fixed", "Boolean"),
+    _p("seed", None, 0, "seed of the sensor-noise generator", "fixed", "Integer"),
+    _p("gps_rate", "Hz", 10.0, "GPS fix rate; fixes are held in between", "fixed"),
+    _p("gyro_noise", "rad/s/sqrt(Hz)", 3.394e-4, "gyroscope white-noise density", "fixed"),
+    _p("gyro_bias_walk", "rad/s2/sqrt(Hz)", 3.8785e-5, "gyroscope bias random walk", "fixed"),
+    _p("accel_noise", "m/s2/sqrt(Hz)", 4.0e-3, "accelerometer white-noise density", "fixed"),
+    _p("accel_bias_walk", "m/s3/sqrt(Hz)", 6.0e-3, "accelerometer bias random walk", "fixed"),
+    _p("baro_noise", "Pa", 1.2, "barometer noise per sample (1 sigma)", "fixed"),
+    _p("mag_noise", "T", 2.0e-7, "magnetometer noise per sample and axis (1 sigma)", "fixed"),
+    _p("gps_noise_h", "m", 0.3, "GPS horizontal position noise per fix (1 sigma)", "fixed"),
+    _p("gps_noise_v", "m", 0.5, "GPS vertical position noise per fix (1 sigma)", "fixed"),
+    _p("gps_vel_noise", "m/s", 0.05, "GPS velocity noise per fix and axis (1 sigma)", "fixed"),
     # inputs
-    _in("mode", None, 1, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold", "Integer"),
+    _in("mode", None, 1, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold; "
+        "3 = motor commands motor1..4", "Integer"),
     _in("omega1", "rad/s", 0.0, "rotor 1 speed command (mode 0, and before control_start_time)"),
     _in("omega2", "rad/s", 0.0, "rotor 2 speed command"),
     _in("omega3", "rad/s", 0.0, "rotor 3 speed command"),
@@ -115,6 +153,7 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _in("efficiency2", "1", 1.0, "rotor 2 thrust and drag factor"),
     _in("efficiency3", "1", 1.0, "rotor 3 thrust and drag factor"),
     _in("efficiency4", "1", 1.0, "rotor 4 thrust and drag factor"),
+    *(_in(f"motor{i}", "1", 0.0, f"rotor {i} normalised motor command in [0, 1] (mode 3)") for i in range(1, 5)),
     # outputs
     _out("x", "m", "position x (east, ENU)"),
     _out("y", "m", "position y (north)"),
@@ -147,6 +186,24 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _out("energy", "J", "total mechanical energy (kinetic + potential)"),
     _out("saturated", None, "a rotor command was clamped during the last step", "Boolean"),
     _out("landed", None, "resting on the ground plane", "Boolean"),
+    # sensors (issue 9): body FLU like the rest of the FMU
+    _out("acc_x", "m/s2", "accelerometer: specific force along body x (FLU)"),
+    _out("acc_y", "m/s2", "accelerometer: specific force along body y"),
+    _out("acc_z", "m/s2", "accelerometer: specific force along body z (+g at rest, level)"),
+    _out("gyro_x", "rad/s", "gyroscope: body rate about x (FLU)"),
+    _out("gyro_y", "rad/s", "gyroscope: body rate about y"),
+    _out("gyro_z", "rad/s", "gyroscope: body rate about z"),
+    _out("mag_x", "T", "magnetometer: earth field along body x (FLU)"),
+    _out("mag_y", "T", "magnetometer: earth field along body y"),
+    _out("mag_z", "T", "magnetometer: earth field along body z"),
+    _out("baro_pressure", "Pa", "barometer: static pressure (ISA) at home_alt + z"),
+    _out("baro_temperature", "K", "barometer: air temperature (ISA)"),
+    _out("gps_lat", "deg", "GPS latitude (WGS-84)"),
+    _out("gps_lon", "deg", "GPS longitude (WGS-84)"),
+    _out("gps_alt", "m", "GPS altitude: home_alt + height above home (geoid separation ignored, i.e. AMSL)"),
+    _out("gps_vn", "m/s", "GPS velocity north"),
+    _out("gps_ve", "m/s", "GPS velocity east"),
+    _out("gps_vd", "m/s", "GPS velocity down"),
 )
 
 

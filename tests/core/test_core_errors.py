@@ -56,7 +56,7 @@ BAD_INPUTS = [
     ({"omega": (0.0, 0.0, -1.0, 0.0)}, "omega3"),  # negative rotor command
     ({"efficiency": (-0.5, 1.0, 1.0, 1.0)}, "efficiency1"),
     ({"thrust_ref": -1.0}, "thrust_ref"),
-    ({"mode": 3}, "mode"),
+    ({"mode": 4}, "mode"),
 ]
 
 

@@ -49,8 +49,18 @@ CONTRACT: dict[str, tuple] = {
     **{f"rotor{i}_{a}": ("Real", _O, "m", None) for i in range(1, 5) for a in "xyz"},
     "energy": ("Real", _O, "J", None),
     "saturated": ("Boolean", _O, None, None), "landed": ("Boolean", _O, None, None),
+    # interface.md, "Additions for external autopilots (plant mode)"
+    "frame": ("Integer", _P, None, 1), "motor_tau_up": ("Real", _P, "s", 0.0), "motor_tau_down": ("Real", _P, "s", 0.0),
+    "sensor_noise": ("Boolean", _P, None, False), "seed": ("Integer", _P, None, 0),
+    **{f"motor{i}": ("Real", _I, "1", 0.0) for i in range(1, 5)},
+    **{n: ("Real", _O, "m/s2", None) for n in ("acc_x", "acc_y", "acc_z")},
+    **{n: ("Real", _O, "rad/s", None) for n in ("gyro_x", "gyro_y", "gyro_z")},
+    **{n: ("Real", _O, "T", None) for n in ("mag_x", "mag_y", "mag_z")},
+    "baro_pressure": ("Real", _O, "Pa", None), "baro_temperature": ("Real", _O, "K", None),
+    "gps_lat": ("Real", _O, "deg", None), "gps_lon": ("Real", _O, "deg", None), "gps_alt": ("Real", _O, "m", None),
+    **{n: ("Real", _O, "m/s", None) for n in ("gps_vn", "gps_ve", "gps_vd")},
 }
-FIXED = {"formulation", "integrator", "h", "rtol", "ground_contact"}
+FIXED = {"formulation", "integrator", "h", "rtol", "ground_contact", "frame", "sensor_noise", "seed"}
 TUNABLE = {"m", "g", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "kp", "ki", "kd", "control_start_time"}
 # SI decomposition (kg, m, s, rad exponents) of every unit the contract names.
 SI = {
@@ -58,7 +68,8 @@ SI = {
     "m/s2": {"m": 1, "s": -2}, "rad/s": {"rad": 1, "s": -1}, "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "N.s2": {"kg": 1, "m": 1},
     "N.m.s2": {"kg": 1, "m": 2}, "kg.m2": {"kg": 1, "m": 2}, "1/s": {"s": -1}, "1/s2": {"s": -2},
-    "1/s3": {"s": -3},
+    "1/s3": {"s": -3}, "T": {"kg": 1, "s": -2, "A": -1}, "Pa": {"kg": 1, "m": -1, "s": -2}, "K": {"K": 1},
+    "deg": {"rad": 1},
 }
 
 
@@ -90,7 +101,8 @@ def test_every_real_has_a_defined_unit_with_the_right_si_dimension(md):
     defined = {}
     for unit in md.find("UnitDefinitions").findall("Unit"):
         base = unit.find("BaseUnit")
-        defined[unit.get("name")] = {} if base is None else {k: int(v) for k, v in base.attrib.items()}
+        defined[unit.get("name")] = {} if base is None else {k: int(v) for k, v in base.attrib.items()
+                                                             if k != "factor"}
     reals = [sv for sv in _variables(md) if sv.find("Real") is not None]
     assert len(reals) > 80
     for sv in reals:
