@@ -2,6 +2,11 @@
 
     mavbridge [--fmu quad.fmu] [--out udpout:127.0.0.1:14550 ...] [--sysid 1] [--instances N]
               [--speed 1.0] [--step 0.004] [--home LAT,LON,ALT] [--tlog PATH] [--signing-key HEX]
+    mavbridge --autopilot px4|ardupilot [--vehicle iris|paper] [--frame plus|x] [--instances K]
+              [--speed S] [--launch PATH] [--autopilot-params FILE] [--sensor-noise] [--seed N]
+
+With --autopilot px4 or ardupilot the bridge is the plant of that autopilot's SITL (mavbridge.plant):
+no ground-station link of its own; ground stations talk to the autopilot.
 
 Bad values end with a message naming the value and exit code 2. Ctrl-C or SIGTERM shut down
 cleanly (sockets closed, tlog complete).
@@ -98,6 +103,36 @@ def _fmu(text: str) -> Path:
     return p
 
 
+def _frame(text: str) -> int:
+    from .plant.profiles import FRAME_NAMES
+
+    if text.lower() not in FRAME_NAMES:
+        raise argparse.ArgumentTypeError(f"frame {text!r} must be one of {', '.join(FRAME_NAMES)}")
+    return FRAME_NAMES[text.lower()]
+
+
+def _vehicle(text: str) -> str:
+    from quadfmu.vehicles import preset_names
+
+    if text not in preset_names():
+        raise argparse.ArgumentTypeError(f"vehicle {text!r} must be one of {', '.join(preset_names())}")
+    return text
+
+
+def _existing(text: str) -> Path:
+    p = Path(text)
+    if not p.exists():
+        raise argparse.ArgumentTypeError(f"{text!r} does not exist")
+    return p
+
+
+def _rate(text: str) -> float:
+    v = _number(text, "rate")
+    if not 50.0 <= v <= 10000.0:
+        raise argparse.ArgumentTypeError(f"rate {text!r} must be in [50, 10000] Hz")
+    return v
+
+
 def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mavbridge", description="Fly quad.fmu from QGroundControl, MAVProxy or MAVSDK.")
     p.add_argument("--fmu", type=_fmu, help="quad.fmu to fly (default: build or find one)")
@@ -112,7 +147,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="instance index (port offset) of the first vehicle, to run instances in several processes")
     p.add_argument("--speed", type=_speed, default=1.0, help="real-time factor; 0 = as fast as possible")
     p.add_argument("--step", type=_step, default=0.004, help="FMU communication step (s)")
-    p.add_argument("--home", type=_home, default=PX4_SITL_HOME, help="home LAT,LON,ALT (deg, deg, m AMSL)")
+    p.add_argument("--home", type=_home, help="home LAT,LON,ALT (deg, deg, m AMSL; default: PX4 SITL's, with "
+                                              "--autopilot ardupilot ArduPilot SITL's)")
     p.add_argument("--tlog", type=Path,
                    help="write a telemetry log (.tlog): every packet sent, every valid packet received")
     p.add_argument("--signing-key", type=_key, metavar="HEX",
@@ -120,12 +156,48 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_duration, help="stop after this much simulation time (s)")
     p.add_argument("--stats-json", type=Path, help="write run statistics (real-time factor, jitter, CPU) here at exit")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    plant = p.add_argument_group("plant mode (a real autopilot's SITL flies quad.fmu)")
+    plant.add_argument("--autopilot", choices=("builtin", "px4", "ardupilot"), default="builtin",
+                       help="builtin: mavbridge's own autopilot (default); px4 / ardupilot: be that SITL's simulator "
+                            "(PX4: TCP 4560+N; ArduPilot: UDP 9002+10N), in lockstep")
+    plant.add_argument("--vehicle", type=_vehicle,
+                       help="vehicle preset (quadfmu.vehicles): iris or paper; default: iris for PX4, paper for "
+                            "ArduPilot (the ones their stock parameters fly)")
+    plant.add_argument("--frame", type=_frame, help="plus or x (default: the vehicle's)")
+    plant.add_argument("--rate", type=_rate, help="physics rate in Hz (default: PX4 250, ArduPilot 1200)")
+    plant.add_argument("--sensor-noise", action="store_true", help="noisy sensors with bias random walk")
+    plant.add_argument("--seed", type=_int_in(0, 2**31 - 1, "seed"), default=0, help="sensor-noise seed")
+    plant.add_argument("--launch", type=_existing, metavar="PATH",
+                       help="also start the autopilot: PX4's SITL folder (bin/px4, etc/) or the arducopter binary")
+    plant.add_argument("--autopilot-params", type=_existing, metavar="FILE",
+                       help="with --launch: parameters for the autopilot (PX4: NAME VALUE lines; ArduPilot: a .parm "
+                            "file added to its defaults); default for PX4 with the paper's quad: the shipped "
+                            "px4_paper.params")
+    plant.add_argument("--workdir", type=Path, help="with --launch: where the autopilots run (default: a temporary "
+                                                    "folder)")
     return p
+
+
+_BUILTIN_ONLY = ("out", "signing_key", "tlog", "sysid")
+_PLANT_ONLY = ("vehicle", "frame", "rate", "launch", "autopilot_params", "workdir")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
+    if args.autopilot != "builtin":
+        used = [n for n in _BUILTIN_ONLY if getattr(args, n) is not None]
+        if used:
+            parser.error(f"--{used[0].replace('_', '-')} is for the built-in autopilot; with --autopilot "
+                         f"{args.autopilot} ground stations talk to the autopilot")
+        logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="mavbridge: %(message)s",
+                            stream=sys.stderr)
+        from .plant.run import run_plant
+
+        return run_plant(args)
+    used = [n for n in _PLANT_ONLY if getattr(args, n) is not None] + (["sensor_noise"] if args.sensor_noise else [])
+    if used:
+        parser.error(f"--{used[0].replace('_', '-')} needs --autopilot px4 or ardupilot")
     if args.sysid is None:
         args.sysid = 1 + args.first_instance
     if args.sysid + args.instances - 1 > 254:
@@ -135,8 +207,9 @@ def main(argv: list[str] | None = None) -> int:
     from .bridge import Bridge, BridgeOptions
 
     options = BridgeOptions(fmu=args.fmu, outs=args.out, sysid=args.sysid, instances=args.instances,
-                            first_instance=args.first_instance, speed=args.speed, step=args.step, home=args.home,
-                            tlog=args.tlog, signing_key=args.signing_key, duration=args.duration)
+                            first_instance=args.first_instance, speed=args.speed, step=args.step,
+                            home=args.home or PX4_SITL_HOME, tlog=args.tlog, signing_key=args.signing_key,
+                            duration=args.duration)
     try:
         bridge = Bridge(options)
     except (OSError, ValueError) as error:

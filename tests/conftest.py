@@ -1,11 +1,14 @@
-"""Shared fixtures: quad.fmu and mavlink_gateway.fmu built once per session; FMU logging."""
+"""Shared fixtures: quad.fmu and mavlink_gateway.fmu built once per session, quad.fmu extracted once and
+fresh instances of it, FMU logging."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import fmuhost
 import pytest
+from fmpy import extract
 
 from quadfmu.fmu.build import build_gateway, build_quad
 
@@ -28,3 +31,19 @@ def _fmu_logging():
     fmuhost.capture_logs()
     yield
     fmuhost.restore_default_logger()
+
+
+@pytest.fixture(scope="session")
+def quad_dir(quad_fmu):
+    """quad.fmu extracted once; instances share it (as libraries loaded from one folder)."""
+    path = extract(str(quad_fmu))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture
+def quad(quad_fmu, quad_dir):
+    """A fresh instance of quad.fmu, freed after the test."""
+    instance = fmuhost.Quad(quad_fmu, name="quad", unzipdir=quad_dir)
+    yield instance
+    instance.free()

@@ -28,7 +28,7 @@ from .px4 import ARMED_FLAG, GPS_RATE, MAG_BARO_RATE, Px4Link, hil_gps, hil_sens
 
 log = logging.getLogger("mavbridge")
 
-STALL_REPORT = 5.0  # s of wall time between "still waiting" messages
+STALL_REPORT = 2.0  # s of wall time between "still waiting" messages
 BOOT_PACE = 1.0  # PX4's boot (before its first answer) runs at real time whatever the speed
 
 
@@ -46,6 +46,7 @@ class PlantOptions:
     sensor_noise: bool = False
     seed: int = 0
     duration: float | None = None  # s of simulation time per vehicle, then stop
+    port: int | None = None  # the first instance's port; None: the autopilot's (4560 + N, 9002 + 10 N)
     parameters: dict = field(default_factory=dict)  # further FMU start values
 
 
@@ -94,6 +95,11 @@ class PlantVehicle:
     @property
     def time(self) -> float:
         return self.host.time
+
+    def port(self) -> int:
+        if self.options.port is None:
+            return self.profile.port(self.instance)
+        return self.options.port + self.profile.port_step * (self.instance - self.options.first_instance)
 
     def describe(self) -> str:
         names = {1: "plus", 2: "X"}
@@ -146,7 +152,7 @@ class Px4Plant(PlantVehicle):
 
     def __init__(self, *args, **kw) -> None:
         super().__init__(*args, **kw)
-        self.link = Px4Link(self.profile.port(self.instance))
+        self.link = Px4Link(self.port())
         self.lockstep = False  # PX4 has answered once: from now on, wait for its answers
         self.owed: int | None = None  # time_usec of the sensor message PX4 still has to answer
         self.next_wall = 0.0  # when the next step may be taken (pacing)
@@ -233,7 +239,7 @@ class ArduPilotPlant(PlantVehicle):
 
     def __init__(self, *args, **kw) -> None:
         super().__init__(*args, **kw)
-        self.link = ArduPilotLink(self.profile.port(self.instance))
+        self.link = ArduPilotLink(self.port())
         self.last_count: int | None = None
         self.last_reply = b""
         self.pending = None  # (packet, addr) waiting for the pacing deadline
@@ -313,6 +319,7 @@ class Plant:
         kind = Px4Plant if self.profile is PX4 else ArduPilotPlant
         self.vehicles: list[PlantVehicle] = []
         self._stop = threading.Event()
+        self._paused = threading.Event()
         self.running = threading.Event()
         self.wall_start = self.wall_end = None
         self.cpu_start = self.cpu_end = None
@@ -327,6 +334,13 @@ class Plant:
     def stop(self) -> None:
         self._stop.set()
 
+    def pause(self) -> None:
+        """Hold the plant: nothing is stepped or sent, so a lockstepped autopilot's clock stops too."""
+        self._paused.set()
+
+    def resume(self) -> None:
+        self._paused.clear()
+
     def describe(self) -> list[str]:
         return [f"quad.fmu: {self.fmu_path}; speed {self.options.speed:g}"] + [v.describe() for v in self.vehicles]
 
@@ -337,6 +351,9 @@ class Plant:
             while not self._stop.is_set():
                 if all(v.finished for v in self.vehicles):
                     break
+                if self._paused.is_set():
+                    time.sleep(0.01)
+                    continue
                 now = time.monotonic()
                 fds = {fd: v for v in self.vehicles for fd in v.filenos()}
                 wake = min(v.service(set(), now) for v in self.vehicles)
