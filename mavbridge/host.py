@@ -235,6 +235,10 @@ class FmuHost:
             self.slave.setInteger([self._vr_mode], [int(inputs.get("mode", 0))])
         self._last_inputs = dict(inputs)
 
+    def get_reals(self, refs: list[int]) -> list[float]:
+        """Real variables by value reference (the plant reads only what its autopilot needs)."""
+        return self.slave.getReal(refs)
+
     def set_reals(self, refs: list[int], values: list[float]) -> None:
         """Set Real variables by value reference (the plant's motor commands, every step)."""
         self.slave.setReal(refs, values)

@@ -21,6 +21,7 @@ from pathlib import Path
 from quadfmu.core.sensors import earth_field
 from quadfmu.vehicles import preset
 
+from ..clock import Pacer
 from ..host import FmuHost, StepFailed
 from .ardupilot import MIN_RATE, ArduPilotLink, motor_commands, state_json
 from .profiles import ARDUPILOT_HOME, PROFILES, PX4, Profile
@@ -28,8 +29,15 @@ from .px4 import ARMED_FLAG, GPS_RATE, MAG_BARO_RATE, Px4Link, hil_gps, hil_sens
 
 log = logging.getLogger("mavbridge")
 
+# The outputs a plant reads after each step: the sensors (PX4), the state (ArduPilot, ground truth).
+PLANT_OUTPUTS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "mag_x", "mag_y", "mag_z", "baro_pressure",
+                 "baro_temperature", "gps_lat", "gps_lon", "gps_alt", "gps_vn", "gps_ve", "gps_vd", "x", "y", "z", "vx",
+                 "vy", "vz", "qw", "qx", "qy", "qz", "p", "q", "r", "phi", "theta", "psi")
 STALL_REPORT = 2.0  # s of wall time between "still waiting" messages
 BOOT_PACE = 1.0  # PX4's boot (before its first answer) runs at real time whatever the speed
+# A step may be taken this much wall time before its deadline: sleeping for each 0.8 ms frame
+# costs more than the frame, and absolute deadlines keep the average rate exact anyway.
+PACE_SLACK = 0.002  # s
 
 
 @dataclass
@@ -75,14 +83,17 @@ class PlantVehicle:
         values.update({"home_lat": home[0], "home_lon": home[1], "home_alt": home[2], **earth_field_at(home),
                        "sensor_noise": options.sensor_noise, "seed": options.seed + instance,
                        "formulation": 2,  # quaternion: no attitude an autopilot can fly into is singular
-                       "h": min(0.001, self.step_size)})
+                       "h": self.step_size})  # one integration step per physics step, as Gazebo runs PX4's iris
         values.update(options.parameters)
         self.motor_map = profile.motor_map[self.frame]
         self.host = FmuHost(fmu_path, self.step_size, instance_name=f"plant{instance}", start_values=values,
                             unzip_dir=unzip_dir)
         self._motor_refs = [self.host.vars[f"motor{i}"].valueReference for i in range(1, 5)]
-        self.outputs = self.host.outputs()
-        self.motors = [0.0, 0.0, 0.0, 0.0]
+        self._names = list(PLANT_OUTPUTS)
+        self._refs = [self.host.vars[n].valueReference for n in self._names]
+        self.outputs = self.read_outputs()
+        self.motors = [0.0, 0.0, 0.0, 0.0]  # the autopilot's latest command, FMU rotor order
+        self._applied = [0.0, 0.0, 0.0, 0.0]  # what the FMU's motor inputs hold
         self.armed = False
         self.steps = 0
         self.stalls = 0  # times the autopilot kept the plant waiting for over STALL_REPORT
@@ -91,10 +102,23 @@ class PlantVehicle:
         self.busy = 0.0  # wall seconds spent stepping and encoding
         self._wait_since: float | None = None
         self.finished = False
+        self.pacer = Pacer(self.step_size, options.speed)
+
+    def due(self, now: float) -> float | None:
+        """None if the next step may be taken now, else the wall time it is due (pacing)."""
+        p = self.pacer
+        if p.speed == 0:
+            return None
+        deadline = p.deadline()
+        return None if now >= deadline - PACE_SLACK else deadline - PACE_SLACK
 
     @property
     def time(self) -> float:
         return self.host.time
+
+    def read_outputs(self) -> dict:
+        """The FMU outputs the protocols and the flight checks use (one getReal, not all ~80 outputs)."""
+        return dict(zip(self._names, self.host.get_reals(self._refs)))
 
     def port(self) -> int:
         if self.options.port is None:
@@ -110,14 +134,16 @@ class PlantVehicle:
         """Apply motor commands (FMU rotor order) and advance one physics step."""
         t0 = time.perf_counter()
         self.motors = motors
-        self.host.set_reals(self._motor_refs, motors)
+        if motors != self._applied:  # the FMU keeps its inputs: set them only when they change
+            self.host.set_reals(self._motor_refs, motors)
+            self._applied = motors
         try:
             self.host.step()
         except StepFailed as error:
             self.step_failures += 1
             log.error("instance %d: FMU step at t = %.3f s failed: %s", self.instance, self.time, error)
             raise
-        self.outputs = self.host.outputs()
+        self.outputs = self.read_outputs()
         self.steps += 1
         if self.options.duration is not None and self.time >= self.options.duration - 1e-9:
             self.finished = True
@@ -127,8 +153,9 @@ class PlantVehicle:
         log.warning("instance %d: %s: new flight from home at t = 0", self.instance, why)
         self.restarts += 1
         self.host.restart()
-        self.outputs = self.host.outputs()
+        self.outputs = self.read_outputs()
         self.motors = [0.0, 0.0, 0.0, 0.0]
+        self._applied = [0.0, 0.0, 0.0, 0.0]
 
     def waiting(self, now: float) -> None:
         """Called while the autopilot owes an answer: reports a stall now and then."""
@@ -155,7 +182,7 @@ class Px4Plant(PlantVehicle):
         self.link = Px4Link(self.port())
         self.lockstep = False  # PX4 has answered once: from now on, wait for its answers
         self.owed: int | None = None  # time_usec of the sensor message PX4 still has to answer
-        self.next_wall = 0.0  # when the next step may be taken (pacing)
+        self.pacer = Pacer(self.step_size, BOOT_PACE)
         self.answers = 0
         self._gt_next = 0.0
         noise = self.host.param_values
@@ -173,7 +200,7 @@ class Px4Plant(PlantVehicle):
                 if self.steps:
                     self.new_flight("PX4 connected again")
                 self.steps, self.lockstep, self.owed = 0, False, None
-                self.next_wall = now
+                self.pacer = Pacer(self.step_size, BOOT_PACE)
                 self._send_sensors()
             return now + 0.5
         for m in link.receive() if link.conn.fileno() in ready else []:
@@ -186,13 +213,13 @@ class Px4Plant(PlantVehicle):
             return now + 0.5
         if self.finished:
             return now + 0.5
-        if now < self.next_wall:
-            return self.next_wall
+        wait = self.due(now)
+        if wait is not None:
+            return wait
         self.step(self.motors)
-        pace = BOOT_PACE if not self.lockstep else self.options.speed
-        self.next_wall = max(self.next_wall + self.step_size / pace, now) if pace > 0 else now
+        self.pacer.stepped(now)
         self._send_sensors()
-        return self.next_wall if not self.lockstep else now + 0.5
+        return now if not self.lockstep else now + 0.5
 
     def _actuators(self, m) -> None:
         if m.time_usec == self.owed:
@@ -206,7 +233,9 @@ class Px4Plant(PlantVehicle):
             v = m.controls[output]
             motors[rotor - 1] = min(1.0, max(0.0, v)) if math.isfinite(v) else 0.0
         self.motors = motors
-        self.lockstep = True
+        if not self.lockstep:  # booted: from now on at the chosen speed
+            self.lockstep = True
+            self.pacer = Pacer(self.step_size, self.options.speed)
         self.answers += 1
         self.answered()
 
@@ -243,7 +272,6 @@ class ArduPilotPlant(PlantVehicle):
         self.last_count: int | None = None
         self.last_reply = b""
         self.pending = None  # (packet, addr) waiting for the pacing deadline
-        self.next_wall = 0.0
         self.resends = 0
         self.missed = 0
         self._rate_warned = False
@@ -258,8 +286,9 @@ class ArduPilotPlant(PlantVehicle):
                 break
             self._frame(*received[0], now)
         if self.pending is not None:
-            if now < self.next_wall:
-                return self.next_wall
+            wait = self.due(now)
+            if wait is not None:
+                return wait
             packet, addr = self.pending
             self.pending = None
             self._answer(packet, addr, now)
@@ -280,18 +309,18 @@ class ArduPilotPlant(PlantVehicle):
             log.warning("instance %d: ArduPilot asks for %d Hz physics; below %g Hz it refuses to arm",
                         self.instance, packet.frame_rate, MIN_RATE)
         self.pending = (packet, addr)
-        if self.options.speed == 0 or self.last_count is None:
-            self.next_wall = now
+        if self.last_count is None:
+            self.pacer.restart()  # a new flight: pacing starts from this frame
 
     def _answer(self, packet, addr, now: float) -> None:
         self.last_count = packet.frame_count
         self.armed = any(p > 1000 for p in packet.pwm[:4])
         if not self.finished:
             self.step(motor_commands(packet.pwm, self.motor_map))
-        self.last_reply = state_json(self.outputs, self.time, self.options.speed == 0)
+        # no_time_sync: ArduPilot must not pace itself as well; the plant's --speed is the one clock.
+        self.last_reply = state_json(self.outputs, self.time, no_time_sync=True)
         self.link.send(self.last_reply, addr)
-        if self.options.speed > 0:
-            self.next_wall = max(self.next_wall + self.step_size / self.options.speed, now)
+        self.pacer.stepped(now)
         self.answered()
 
     def counters(self) -> dict:
@@ -323,6 +352,7 @@ class Plant:
         self.running = threading.Event()
         self.wall_start = self.wall_end = None
         self.cpu_start = self.cpu_end = None
+        self._cpu_clock = None
         try:
             for j in range(options.instances):
                 self.vehicles.append(kind(self.profile, options.first_instance + j, self.fmu_path, options,
@@ -344,8 +374,15 @@ class Plant:
     def describe(self) -> list[str]:
         return [f"quad.fmu: {self.fmu_path}; speed {self.options.speed:g}"] + [v.describe() for v in self.vehicles]
 
+    def cpu_time(self) -> float:
+        """CPU seconds the plant's loop has used so far (its own thread only, whoever asks)."""
+        if self._cpu_clock is None:
+            return 0.0
+        return time.clock_gettime(self._cpu_clock)
+
     def run(self) -> None:
-        self.wall_start, self.cpu_start = time.monotonic(), time.process_time()
+        self._cpu_clock = time.pthread_getcpuclockid(threading.get_ident())
+        self.wall_start, self.cpu_start = time.monotonic(), self.cpu_time()
         self.running.set()
         try:
             while not self._stop.is_set():
@@ -369,12 +406,12 @@ class Plant:
                         if ready_set.intersection(v.filenos()):
                             v.service(ready_set, now)
         finally:
-            self.wall_end, self.cpu_end = time.monotonic(), time.process_time()
+            self.wall_end, self.cpu_end = time.monotonic(), self.cpu_time()
 
     def stats(self) -> dict:
         end = self.wall_end or time.monotonic()
         wall = end - (self.wall_start or end)
-        cpu = (self.cpu_end or time.process_time()) - (self.cpu_start or 0.0)
+        cpu = (self.cpu_end if self.cpu_end is not None else self.cpu_time()) - (self.cpu_start or 0.0)
         sim = min((v.time for v in self.vehicles), default=0.0)
         return {
             "autopilot": self.profile.name, "sim_time": sim, "wall_time": wall,

@@ -130,8 +130,9 @@ class SensorModel:
         self.gps_time = -math.inf
 
     def snapshot(self) -> dict:
-        version, internal, gauss_next = self.rng.getstate()
-        return {"rng": [version, list(internal), gauss_next], "gyro_bias": list(self.gyro_bias),
+        # The generator's state stays a tuple: this runs before every step (for rollback on error),
+        # and JSON turns tuples into lists when the FMU serialises its state.
+        return {"rng": self.rng.getstate(), "gyro_bias": list(self.gyro_bias),
                 "accel_bias": list(self.accel_bias), "imu_noise": list(self.imu_noise),
                 "baro_noise": self.baro_noise, "mag_noise": list(self.mag_noise),
                 "gps": None if self.gps is None else list(self.gps),

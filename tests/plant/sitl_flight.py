@@ -141,6 +141,11 @@ class Flight:
     def truth(self) -> dict:
         return self.vehicle.outputs
 
+    def on_ground(self) -> bool:
+        """Resting on the FMU's ground plane, which sets height and vertical speed to exactly 0."""
+        o = self.truth()
+        return o["z"] == 0.0 and o["vz"] == 0.0
+
     def north_east_up(self) -> tuple[float, float, float]:
         o = self.truth()
         return o["y"], o["x"], o["z"]
@@ -238,17 +243,7 @@ def px4_mission(args) -> dict:
         g = f.gcs = Gcs(url)
         f.wait("heartbeat", lambda: g.heartbeat() is not None, 30)
         home_lat, home_lon = f.truth()["gps_lat"], f.truth()["gps_lon"]
-        # Arm as soon as PX4 agrees (EKF ready, ~6 s of simulated time); ask again every second.
-        next_try = 0.0
-
-        def armed() -> bool:
-            nonlocal next_try
-            if not g.armed() and time.monotonic() > next_try:
-                g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-                next_try = time.monotonic() + 1.0
-            return g.armed()
-
-        f.wait("armed", armed, 60)
+        _arm(f, g, 60)  # as soon as PX4 agrees (EKF ready, ~6 s of simulated time)
         result["armed_at"] = f.t
         g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)
         f.wait("at 2.5 m", lambda: f.north_east_up()[2] > 2.3, 30)
@@ -273,7 +268,7 @@ def px4_mission(args) -> dict:
 
         f.wait("mission mode", in_mission, 10)
         f.wait("10 m north", lambda: f.north_east_up()[0] > 9.0, 40)
-        f.wait("landed", lambda: f.truth()["landed"], 40)
+        f.wait("landed", f.on_ground, 40)
         result["landing_point"] = f.north_east_up()
         result["yaw_at_landing"] = f.yaw_ned()
         f.wait("disarmed", lambda: not g.armed(), 30)
@@ -408,8 +403,7 @@ def _arm(f: Flight, g: Gcs, sim_timeout: float) -> None:
     f.wait("armed", armed, sim_timeout)
 
 
-def _guided(f: Flight, g: Gcs) -> dict:
-    out: dict = {}
+def _takeoff_guided(f: Flight, g: Gcs, altitude: float) -> None:
     # A mode asked for before start-up settles is replaced (shared/sitl/README.md): ask until it holds,
     # and arm only once the EKF uses GPS (GUIDED refuses to arm before).
     next_try = 0.0
@@ -424,9 +418,14 @@ def _guided(f: Flight, g: Gcs) -> dict:
 
     f.wait("GUIDED", guided, 60)
     _arm(f, g, 90)
-    out["armed_at"] = f.t
-    g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
-    f.wait("at 5 m", lambda: f.north_east_up()[2] > 4.7, 30)
+    g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
+    f.wait(f"at {altitude:g} m", lambda: f.north_east_up()[2] > altitude - 0.3, 30)
+
+
+def _guided(f: Flight, g: Gcs) -> dict:
+    out: dict = {}
+    _takeoff_guided(f, g, 5.0)
+    out["armed_at"] = next(t for t, what in f.events if what == "armed")
     out["hold_error"] = f.hold(3.0, lambda: abs(f.north_east_up()[2] - 5.0))
     g.command(mavutil.mavlink.MAV_CMD_CONDITION_YAW, 90.0, 45.0, 1, 0)  # heading east, 45 deg/s
     f.wait("facing east", lambda: abs((f.yaw_ned() - 90.0 + 180.0) % 360.0 - 180.0) < 5.0, 20)
@@ -436,7 +435,7 @@ def _guided(f: Flight, g: Gcs) -> dict:
                                                   10.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
     f.wait("10 m north", lambda: abs(f.north_east_up()[0] - 10.0) < 0.5 and abs(f.north_east_up()[2] - 5.0) < 0.5, 40)
     g.set_mode(AP_LAND)
-    f.wait("landed", lambda: f.truth()["landed"], 40)
+    f.wait("landed", f.on_ground, 40)
     out["landing_point"] = f.north_east_up()
     f.wait("disarmed", lambda: not g.armed(), 30)
     out["max_up"] = max(p[3] for p in f.track)
@@ -470,7 +469,7 @@ def _stabilize(f: Flight, g: Gcs, rc) -> dict:
             max(-1.0, min(1.0, math.cos(f.truth()["phi"]) * math.cos(f.truth()["theta"]))))))
         out["max_up"] = max(p[3] for p in f.track)
         sticks["throttle"] = 1250
-        f.wait("down again", lambda: f.truth()["landed"], 40)
+        f.wait("down again", f.on_ground, 40)
         sticks["throttle"] = 1000
         g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
         f.wait("disarmed", lambda: not g.armed(), 20)
@@ -491,7 +490,41 @@ def isolate(args) -> None:
     Path(args.fmu).write_bytes(fmu)
 
 
-SCENARIOS = {"px4-mission": px4_mission, "ardupilot": ardupilot_flight}
+def hover(args) -> dict:
+    """Take off and hover `--hover` s: simulated seconds per wall second and the plant's CPU share there."""
+    f = Flight(args, args.autopilot)
+    result: dict = {"events": f.events}
+    try:
+        f.thread.start()
+        if args.autopilot == "px4":
+            f.proc = start_px4(PX4_DIR, 0, f.tmp)
+            g = f.gcs = Gcs("udpin:127.0.0.1:14550")
+            f.wait("heartbeat", lambda: g.heartbeat() is not None, 30)
+            _arm(f, g, 60)
+            g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)
+            f.wait("airborne", lambda: f.north_east_up()[2] > 2.3, 30)
+        else:
+            defaults = default_ardupilot_defaults(ARDUCOPTER, f.vehicle.frame)
+            f.proc = start_ardupilot(ARDUCOPTER, 0, f.tmp, defaults, speedup=100 if args.speed == 0 else args.speed)
+            g = f.gcs = _connect("tcp:127.0.0.1:5760", f)
+            f.wait("heartbeat", lambda: g.heartbeat() is not None, 30)
+            _takeoff_guided(f, g, 5.0)
+        t0, wall0, cpu0 = f.t, time.monotonic(), f.plant.cpu_time()
+        busy0 = f.vehicle.busy
+        result["hover_error"] = f.hold(args.hover, lambda: abs(f.north_east_up()[2] - (2.5 if args.autopilot == "px4"
+                                                                                      else 5.0)))
+        wall = time.monotonic() - wall0
+        result.update(sim=f.t - t0, wall=wall, real_time_factor=(f.t - t0) / wall,
+                      plant_cpu_share=(f.plant.cpu_time() - cpu0) / wall,
+                      plant_busy_share=(f.vehicle.busy - busy0) / wall, ok=True)
+    except Exception as error:  # noqa: BLE001 - reported with the logs
+        result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(),
+                      logs=f.log_tail())
+    result["stats"] = f.close()
+    return result
+
+
+SCENARIOS = {"px4-mission": px4_mission, "ardupilot": ardupilot_flight, "hover": hover}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -505,6 +538,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mavproxy", action="store_true")
     p.add_argument("--stall", action="store_true")
     p.add_argument("--stabilize", action="store_true")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="hover: which autopilot")
+    p.add_argument("--hover", type=float, default=60.0, help="hover: seconds of simulation time")
     args = p.parse_args(argv)
     if os.environ.get("QUADFMU_NETNS") == "1":
         isolate(args)

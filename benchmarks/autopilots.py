@@ -1,0 +1,83 @@
+"""Benchmark of plant mode: real PX4 and ArduCopter SITL flying quad.fmu.
+
+    python benchmarks/autopilots.py [--fmu quad.fmu] [--hover 60] [--paced 20]
+
+For each autopilot, in a private network and mount namespace (needs root for `unshare`):
+1. --speed 0: take off, then hover `--hover` s of simulation time; simulated seconds per wall
+   second during the hover (goals: PX4 at 250 Hz >= 5x, ArduCopter at 1200 Hz >= 3x).
+2. --speed 1: the same hover for `--paced` s; the plant's CPU time (its own thread) as a share of
+   one core (goal <= 25 %), and the wall time it spends stepping the FMU ("busy").
+The flights are tests/plant/sitl_flight.py's `hover` scenario; the binaries are shared/sitl's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+FLIGHT = REPO / "tests" / "plant" / "sitl_flight.py"
+GOALS = {"px4": 5.0, "ardupilot": 3.0}
+
+
+def hover(fmu: Path, autopilot: str, speed: float, seconds: float) -> dict:
+    env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
+    cmd = ["unshare", "-n", "-m", sys.executable, str(FLIGHT), "hover", "--autopilot", autopilot, "--fmu", str(fmu),
+           "--speed", str(speed), "--hover", str(seconds)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+    if not lines:
+        raise RuntimeError(f"{autopilot}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    result = json.loads(lines[-1][7:])
+    if not result["ok"]:
+        raise RuntimeError(f"{autopilot}: {result['error']}\n{result.get('logs', '')[-2000:]}")
+    return result
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
+    p.add_argument("--hover", type=float, default=60.0, help="s of hover at --speed 0")
+    p.add_argument("--paced", type=float, default=20.0, help="s of hover at --speed 1")
+    p.add_argument("--json", type=Path, help="also write the figures here")
+    args = p.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu = args.fmu
+        if fmu is None:
+            sys.path.insert(0, str(REPO))
+            from quadfmu.fmu.build import build_quad
+
+            fmu = build_quad(Path(tmp) / "quad.fmu")
+        figures = {}
+        for autopilot in ("px4", "ardupilot"):
+            fast = hover(fmu, autopilot, 0.0, args.hover)
+            paced = hover(fmu, autopilot, 1.0, args.paced)
+            figures[autopilot] = {
+                "rate_hz": 250 if autopilot == "px4" else 1200,
+                "real_time_factor_speed0": fast["real_time_factor"], "goal": GOALS[autopilot],
+                "plant_cpu_per_sim_second": fast["plant_cpu_share"] / fast["real_time_factor"],
+                "plant_cpu_share_speed1": paced["plant_cpu_share"],
+                "plant_busy_share_speed1": paced["plant_busy_share"],
+                "real_time_factor_speed1": paced["real_time_factor"],
+                "hover_error_m": max(fast["hover_error"], paced["hover_error"]),
+            }
+    print(f"{'autopilot':<10} {'physics':>8} {'speed 0: sim s / wall s':>24} {'goal':>6} "
+          f"{'speed 1: plant CPU':>19} {'busy':>6} {'rtf':>6} {'hover err':>10}")
+    for name, f in figures.items():
+        print(f"{name:<10} {f['rate_hz']:>6} Hz {f['real_time_factor_speed0']:>23.2f}x {f['goal']:>5.0f}x "
+              f"{100 * f['plant_cpu_share_speed1']:>18.1f}% {100 * f['plant_busy_share_speed1']:>5.1f}% "
+              f"{f['real_time_factor_speed1']:>6.3f} {f['hover_error_m']:>9.2f}m")
+    print("plant CPU per simulated second at speed 0: "
+          + ", ".join(f"{n} {1e3 * f['plant_cpu_per_sim_second']:.0f} ms" for n, f in figures.items()))
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
