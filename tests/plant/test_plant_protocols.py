@@ -11,8 +11,11 @@ import json
 import math
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from mavbridge_gcs import free_port
@@ -252,3 +255,16 @@ def test_the_autopilots_ccw_motors_yaw_the_vehicle_nose_right(quad, profile, fra
     record = quad.run(0.5, 0.01, names=["r", "p", "q"])
     assert record["r"][-1] < -0.1  # FLU yaw rate negative: clockwise seen from above, nose right
     assert max(abs(record["p"]).max(), abs(record["q"]).max()) < 1e-9  # pure yaw: no roll or pitch
+
+
+# --- command line -------------------------------------------------------------------------------
+def test_plant_options_without_a_plant_are_refused_by_name():
+    proc = subprocess.run([sys.executable, "-m", "mavbridge", "--vehicle", "iris"], capture_output=True, text=True,
+                          timeout=30, cwd=str(Path(__file__).resolve().parents[2]))
+    assert proc.returncode == 2 and "--vehicle needs --autopilot px4 or ardupilot" in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "mavbridge", "--autopilot", "px4", "--out", "udpout:127.0.0.1:9"],
+                          capture_output=True, text=True, timeout=30, cwd=str(Path(__file__).resolve().parents[2]))
+    assert proc.returncode == 2 and "--out is for the built-in autopilot" in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "mavbridge", "--autopilot", "px4", "--frame", "hexa"],
+                          capture_output=True, text=True, timeout=30, cwd=str(Path(__file__).resolve().parents[2]))
+    assert proc.returncode == 2 and "frame 'hexa' must be one of plus, x" in proc.stderr
