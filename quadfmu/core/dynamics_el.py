@@ -8,8 +8,10 @@ The wrench (T, tau_x, tau_y, tau_z) is held constant over a step.
 
 from __future__ import annotations
 
+from .aero import air_enabled, with_air  # air (issue 13)
 from .backend import SCALAR
 from .coriolis import coriolis_product
+from .frames import rotation_matrix  # air (issue 13)
 from .params import Params
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -47,4 +49,11 @@ def make_rhs(p: Params, xm=SCALAR):
         ddps = (sph * w1 + cph * w2) / cth
         return (vx, vy, vz, ax, ay, az, dph, dth, dps, v0 / Ixx + sth * ddps, cph * w1 - sph * w2, ddps)
 
+    # air (issue 13): with drag or ground effect on, rhs takes u = wrench + (wind, sum of rotor speeds)
+    if air_enabled(p):
+        return with_air(rhs, p, _rotation, xm)
     return rhs
+
+
+def _rotation(s, xm=SCALAR):  # air (issue 13)
+    return rotation_matrix(s[6], s[7], s[8], xm)

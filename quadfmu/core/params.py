@@ -46,6 +46,20 @@ class Params:
     formulation: int = 1
     integrator: int = 3
     ground_contact: bool = False
+    # air (issue 13): every effect is off at its default, so the paper's results stay bit-identical
+    rotor_drag: float = 0.0  # kg (N s2/m): rotor drag = -rotor_drag * sum(w_i) * body-horizontal airspeed
+    drag_area_x: float = 0.0  # m2, C_d A of the body along body x: body drag = -rho/2 |v_a| C_d A v_a
+    drag_area_y: float = 0.0  # m2
+    drag_area_z: float = 0.0  # m2
+    air_density: float = 1.225  # kg/m3 (ISA sea level)
+    turbulence_intensity: float = 0.0  # m/s, Dryden sigma along and across the wind
+    turbulence_intensity_z: float = 0.0  # m/s, Dryden sigma vertical
+    turbulence_length: float = 68.0  # m, Dryden L_u = L_v (MIL-F-8785C, 10 m above ground)
+    turbulence_length_z: float = 10.0  # m, Dryden L_w (MIL-F-8785C: the height above ground)
+    turbulence_airspeed: float = 5.0  # m/s, speed carrying the frozen turbulence past the vehicle
+    turbulence_seed: int = 0
+    rotor_radius: float = 0.0  # m; > 0 turns ground effect on (needs ground_contact)
+    rotor_height: float = 0.1  # m, rotor plane above z (the point that rests on the ground)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -73,7 +87,7 @@ def validate(p: Params) -> None:
     """Raise ParameterError naming the first parameter that is out of range."""
     for f in fields(p):
         value = getattr(p, f.name)
-        if f.name in ("formulation", "integrator", "ground_contact"):
+        if f.name in ("formulation", "integrator", "ground_contact", "turbulence_seed"):
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ParameterError(f.name, value, "must be a finite number")
@@ -95,3 +109,25 @@ def validate(p: Params) -> None:
         raise ParameterError("max_tilt", p.max_tilt, "must be < pi/2")
     if p.rtol >= 1.0:
         raise ParameterError("rtol", p.rtol, "must be < 1")
+    validate_air(p)
+
+
+# air (issue 13)
+_AIR_NON_NEGATIVE = ("rotor_drag", "drag_area_x", "drag_area_y", "drag_area_z", "air_density",
+                     "turbulence_intensity", "turbulence_intensity_z", "rotor_radius", "rotor_height")
+_AIR_POSITIVE = ("turbulence_length", "turbulence_length_z", "turbulence_airspeed")
+
+
+def validate_air(p: Params) -> None:
+    """Range checks of the air parameters (drag, turbulence, ground effect)."""
+    for name in _AIR_NON_NEGATIVE:
+        if getattr(p, name) < 0.0:
+            raise ParameterError(name, getattr(p, name), "must be >= 0")
+    for name in _AIR_POSITIVE:
+        if getattr(p, name) <= 0.0:
+            raise ParameterError(name, getattr(p, name), "must be > 0")
+    seed = p.turbulence_seed
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
+        raise ParameterError("turbulence_seed", seed, "must be an integer in [0, 2^31)")
+    if p.rotor_radius > 0.0 and not p.ground_contact:
+        raise ParameterError("rotor_radius", p.rotor_radius, "ground effect (rotor_radius > 0) needs ground_contact")

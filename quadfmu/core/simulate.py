@@ -14,6 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import dynamics_el, dynamics_quat
+from .aero import air_enabled  # air (issue 13)
 from .attitude_pid import attitude_control
 from .backend import ARRAY
 from .errors import ParameterError
@@ -23,6 +24,7 @@ from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_wrench
 from .states import el_to_quaternion_state, quaternion_to_el_state
+from .turbulence import BatchTurbulence, coefficients, gust, turbulence_enabled  # air (issue 13)
 from .vehicle import InitialConditions, Inputs, Vehicle
 
 
@@ -76,7 +78,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
 
     initial_el: shape (12, N), rows as dynamics_el.STATE_NAMES. inputs: dict with keys of
     Inputs' fields (mode, omega (4, N), eta_ref (3, N), thrust_ref, position_ref (3, N),
-    efficiency (4, N)); each value a scalar, a row or an (rows, N) array.
+    efficiency (4, N), wind (3, N)); each value a scalar, a row or an (rows, N) array.
     on_step: if given, called after every internal step as on_step(t, state) with the time
     reached and the states in the Euler-Lagrange layout (12 arrays of N), to record trajectories.
     """
@@ -101,6 +103,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     hold = u["mode"] == 2
     any_hold = bool(hold.any())
     t = 0.0
+    air = _batch_air(params, p, u, n)  # air (issue 13)
     for i in range(steps):
         h = p.h if i < steps - 1 else stop_time - t
         if abs(h - p.h) <= 1e-9 * p.h:
@@ -122,6 +125,8 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
             w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
             integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
         wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b)
+        if air is not None:  # air (issue 13)
+            wrench = air(i, wrench, w)
         s = kernel(rhs, s, wrench, h)
         if quaternion:
             s = dynamics_quat.normalise(s, ARRAY)
@@ -147,3 +152,28 @@ def _broadcast_inputs(inputs: dict, n: int) -> dict:
             arr = arr.reshape(rows, -1) if arr.ndim else np.full((rows, 1), float(arr))
             out[f.name] = np.broadcast_to(arr, (rows, n))
     return out
+
+
+# --- air (issue 13) ---------------------------------------------------------------------------
+def _batch_air(params: Params | list[Params], p: SimpleNamespace, u: dict, n: int):
+    """None with the air off; else f(step, wrench, speeds) -> the air-aware rhs's u (see core.aero)."""
+    plist = params if isinstance(params, list) else [params] * n
+    turbulent = any(turbulence_enabled(q) for q in plist)
+    if not (air_enabled(p) or turbulent):
+        return None
+    wind = u["wind"]
+    turbulence = BatchTurbulence(p, [q.turbulence_seed for q in plist]) if turbulent else None
+    c = tuple(np.array(column) for column in zip(*(coefficients(q) for q in plist))) if turbulent else ()
+    drag_or_ground = air_enabled(p)
+
+    def air(step: int, wrench: tuple, speeds) -> tuple:
+        wx, wy, wz = wind
+        if turbulence is not None:
+            gx, gy, gz = gust(turbulence.states_at(step, c), p.turbulence_intensity, p.turbulence_intensity_z,
+                              wx, wy, ARRAY)
+            wx, wy, wz = wx + gx, wy + gy, wz + gz
+        if not drag_or_ground:
+            return wrench
+        return (*wrench, wx, wy, wz, speeds[0] + speeds[1] + speeds[2] + speeds[3])
+
+    return air

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 from . import dynamics_el, dynamics_quat
+from .aero import air_enabled, air_outputs  # air (issue 13)
 from .attitude_pid import attitude_control
 from .errors import DivergenceError, InputError, SingularityError
 from .frames import (
@@ -28,6 +29,7 @@ from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
 from .states import el_to_quaternion_state, quaternion_to_el_state
+from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
 
 MODES = (0, 1, 2)
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
@@ -46,6 +48,7 @@ class Inputs:
     thrust_ref: float = 0.0
     position_ref: tuple = (0.0, 0.0, 0.0)
     efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
+    wind: tuple = (0.0, 0.0, 0.0)  # air (issue 13): the air's velocity, ENU (m/s)
 
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
@@ -69,6 +72,10 @@ class Inputs:
                 raise InputError(f"efficiency{i + 1}", e, "must be >= 0")
         if self.thrust_ref < 0.0:
             raise InputError("thrust_ref", self.thrust_ref, "must be >= 0 (0 = hold the weight)")
+        # air (issue 13)
+        for name, v in zip(("wind_x", "wind_y", "wind_z"), self.wind):
+            if not math.isfinite(v):
+                raise InputError(name, v)
 
 
 @dataclass
@@ -110,6 +117,8 @@ class Vehicle:
                 raise InputError(name + "0", value, "initial value must be finite")
         if not self.quaternion:
             check_euler_regular(initial[7])
+        self.turbulence = None  # air (issue 13)
+        self._setup_air()
         self.reset()
 
     # --- state ------------------------------------------------------------------------
@@ -127,6 +136,11 @@ class Vehicle:
         self.landed = False
         self.held = None  # last controller command ((w1..w4), saturated), held between samples
         self._open_loop = None  # the open-loop command of the current advance() call
+        # air (issue 13)
+        self.wind = (0.0, 0.0, 0.0)  # air velocity of the last step: input wind plus gust
+        self.gust = (0.0, 0.0, 0.0)  # the turbulence part of it
+        if self.turbulence is not None:
+            self.turbulence.reset()
         if self.params.ground_contact:
             self._ground()
 
@@ -137,6 +151,9 @@ class Vehicle:
             "rk45_h": self.rk45_h, "saturated": self.saturated, "omega_applied": list(self.omega_applied),
             "wrench": list(self.wrench), "landed": self.landed,
             "held": None if self.held is None else [list(self.held[0]), self.held[1]],
+            # air (issue 13)
+            "wind": list(self.wind), "gust": list(self.gust),
+            "turbulence": None if self.turbulence is None else self.turbulence.snapshot(),
         }
 
     def restore(self, snap: dict) -> None:
@@ -152,6 +169,11 @@ class Vehicle:
         self.landed = snap["landed"]
         held = snap["held"]
         self.held = None if held is None else (tuple(held[0]), held[1])
+        # air (issue 13)
+        self.wind = tuple(snap.get("wind", (0.0, 0.0, 0.0)))
+        self.gust = tuple(snap.get("gust", (0.0, 0.0, 0.0)))
+        if self.turbulence is not None and snap.get("turbulence") is not None:
+            self.turbulence.restore(snap["turbulence"])
 
     # --- stepping -----------------------------------------------------------------------
     def advance(self, inputs: Inputs, duration: float) -> None:
@@ -183,7 +205,7 @@ class Vehicle:
         self._open_loop = None
         while end - self.t > slack:
             open_loop = inputs.mode == 0 or self.t < self.control_start_time - slack
-            if p.integrator == 4 and open_loop:
+            if p.integrator == 4 and open_loop and self.turbulence is None:  # air (issue 13): gusts need the grid
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
                 target = end if inputs.mode == 0 else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
@@ -208,6 +230,7 @@ class Vehicle:
         self.params = params
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(params)
+        self._setup_air()  # air (issue 13)
 
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
@@ -228,6 +251,10 @@ class Vehicle:
             command = (speeds, self._wrench(*speeds, inputs), saturated)
         self.omega_applied, wrench, saturated = command
         self.wrench = wrench
+        if self._air or self.turbulence is not None:  # air (issue 13): the wind and the rotor speeds too
+            air = self._air_velocity(inputs)
+            if self._air:
+                wrench = (*wrench, *air, sum(self.omega_applied))
         s = self.state
         if self._fixed_step is not None:
             s = self._fixed_step(self._rhs, s, wrench, h)
@@ -247,6 +274,25 @@ class Vehicle:
         if p.ground_contact:
             self._ground()
         return bool(saturated)
+
+    # --- air (issue 13) -----------------------------------------------------------------
+    def _setup_air(self) -> None:
+        p = self.params
+        self._air = air_enabled(p)
+        if self.turbulence is not None:
+            self.turbulence.set_params(p)
+        elif turbulence_enabled(p):
+            self.turbulence = Turbulence(p)
+            self.turbulence.states_at(getattr(self, "steps", 0))
+
+    def _air_velocity(self, inputs: Inputs) -> tuple:
+        """The air's velocity over this step: input wind plus the gust of the current grid step."""
+        wx, wy, wz = inputs.wind
+        if self.turbulence is not None:
+            self.gust = gx, gy, gz = self.turbulence.gust_at(self.steps, wx, wy)
+            wx, wy, wz = wx + gx, wy + gy, wz + gz
+        self.wind = (wx, wy, wz)
+        return self.wind
 
     def _wrench(self, w1, w2, w3, w4, inputs: Inputs) -> tuple:
         p = self.params
@@ -312,6 +358,7 @@ class Vehicle:
             out[f"omega{i}_out"] = w
         for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l), start=1):
             out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
+        out.update(air_outputs(p, z, (vx, vy, vz), rot, self.wind, self.gust, sum(self.omega_applied)))  # air
         return out
 
 
