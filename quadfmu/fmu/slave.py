@@ -65,6 +65,7 @@ class QuadSlave(TableSlave):
             thrust_ref=g["thrust_ref"],
             position_ref=(g["x_ref"], g["y_ref"], g["z_ref"]),
             efficiency=(g["efficiency1"], g["efficiency2"], g["efficiency3"], g["efficiency4"]),
+            wind=(g["wind_x"], g["wind_y"], g["wind_z"]),  # air (issue 13)
         )
 
     # --- lifecycle ----------------------------------------------------------------------

@@ -40,6 +40,9 @@ UNITS = {
     "1/s2": {"s": -2},
     "1/s3": {"s": -3},
     "deg": {"rad": 1, "factor": 0.017453292519943295},
+    # air (issue 13)
+    "m2": {"m": 2},
+    "kg/m3": {"kg": 1, "m": -3},
 }
 
 
@@ -147,6 +150,34 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _out("energy", "J", "total mechanical energy (kinetic + potential)"),
     _out("saturated", None, "a rotor command was clamped during the last step", "Boolean"),
     _out("landed", None, "resting on the ground plane", "Boolean"),
+    # air (issue 13): drag, wind, turbulence, ground effect (docs/air.md); each off at its default
+    _p("rotor_drag", "kg", 0.0, "rotor (induced) drag, -rotor_drag * sum(w_i) * body-horizontal airspeed "
+       "(linear rotor-drag model, Kai et al. 2017, Faessler et al. 2018); 0 = off"),
+    _p("drag_area_x", "m2", 0.0, "body drag area C_d A along body x, -rho/2 |v_a| C_d A u_x; 0 = off"),
+    _p("drag_area_y", "m2", 0.0, "body drag area C_d A along body y; 0 = off"),
+    _p("drag_area_z", "m2", 0.0, "body drag area C_d A along body z; 0 = off"),
+    _p("air_density", "kg/m3", 1.225, "air density rho (ISA sea level)"),
+    _p("turbulence_intensity", "m/s", 0.0, "Dryden turbulence sigma along and across the wind "
+       "(MIL-F-8785C); 0 = off"),
+    _p("turbulence_intensity_z", "m/s", 0.0, "Dryden turbulence sigma, vertical; 0 = off"),
+    _p("turbulence_length", "m", 68.0, "Dryden length scale L_u = L_v (MIL-F-8785C at 10 m height: 68 m)"),
+    _p("turbulence_length_z", "m", 10.0, "Dryden length scale L_w (MIL-F-8785C: the height, 10 m)"),
+    _p("turbulence_airspeed", "m/s", 5.0, "speed carrying the frozen turbulence past the vehicle (Taylor); "
+       "set it to the mean wind speed"),
+    _p("turbulence_seed", None, 0, "seed of the turbulence noise (same seed, same gusts)", "fixed", "Integer"),
+    _p("rotor_radius", "m", 0.0, "rotor radius R for ground effect, T/T_inf = 1/(1 - (R/4z)^2) "
+       "(Cheeseman and Bennett 1955); 0 = off; needs ground_contact"),
+    _p("rotor_height", "m", 0.1, "height of the rotor plane above z (the point resting on the ground)"),
+    _in("wind_x", "m/s", 0.0, "wind: the air's velocity, x (east)"),
+    _in("wind_y", "m/s", 0.0, "wind: the air's velocity, y (north)"),
+    _in("wind_z", "m/s", 0.0, "wind: the air's velocity, z (up)"),
+    _out("gust_x", "m/s", "Dryden turbulence added to the input wind, x (east)"),
+    _out("gust_y", "m/s", "Dryden turbulence added to the input wind, y (north)"),
+    _out("gust_z", "m/s", "Dryden turbulence added to the input wind, z (up)"),
+    _out("drag_x", "N", "aerodynamic drag force (rotor + body), x (inertial)"),
+    _out("drag_y", "N", "aerodynamic drag force, y"),
+    _out("drag_z", "N", "aerodynamic drag force, z"),
+    _out("ground_effect_gain", "1", "thrust factor from ground effect (1 = none)"),
 )
 
 

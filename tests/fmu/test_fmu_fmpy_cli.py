@@ -13,6 +13,8 @@ OUTPUTS = [
     "x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "p", "q", "r",
     "qw", "qx", "qy", "qz", *(f"omega{i}_out" for i in range(1, 5)), "thrust", "tau_x", "tau_y", "tau_z",
     *(f"rotor{i}_{a}" for i in range(1, 5) for a in "xyz"), "energy", "saturated", "landed",
+    # air (issue 13)
+    "gust_x", "gust_y", "gust_z", "drag_x", "drag_y", "drag_z", "ground_effect_gain",
 ]
 
 

@@ -49,9 +49,22 @@ CONTRACT: dict[str, tuple] = {
     **{f"rotor{i}_{a}": ("Real", _O, "m", None) for i in range(1, 5) for a in "xyz"},
     "energy": ("Real", _O, "J", None),
     "saturated": ("Boolean", _O, None, None), "landed": ("Boolean", _O, None, None),
+    # air (issue 13): interface.md "Air", every effect off at its default
+    "rotor_drag": ("Real", _P, "kg", 0.0),
+    **{f"drag_area_{a}": ("Real", _P, "m2", 0.0) for a in "xyz"},
+    "air_density": ("Real", _P, "kg/m3", 1.225),
+    "turbulence_intensity": ("Real", _P, "m/s", 0.0), "turbulence_intensity_z": ("Real", _P, "m/s", 0.0),
+    "turbulence_length": ("Real", _P, "m", 68.0), "turbulence_length_z": ("Real", _P, "m", 10.0),
+    "turbulence_airspeed": ("Real", _P, "m/s", 5.0), "turbulence_seed": ("Integer", _P, None, 0),
+    "rotor_radius": ("Real", _P, "m", 0.0), "rotor_height": ("Real", _P, "m", 0.1),
+    **{f"wind_{a}": ("Real", _I, "m/s", 0.0) for a in "xyz"},
+    **{f"gust_{a}": ("Real", _O, "m/s", None) for a in "xyz"},
+    **{f"drag_{a}": ("Real", _O, "N", None) for a in "xyz"},
+    "ground_effect_gain": ("Real", _O, "1", None),
 }
-FIXED = {"formulation", "integrator", "h", "rtol", "ground_contact"}
-TUNABLE = {"m", "g", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "kp", "ki", "kd", "control_start_time"}
+FIXED = {"formulation", "integrator", "h", "rtol", "ground_contact", "turbulence_seed"}
+TUNABLE = {"m", "g", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "kp", "ki", "kd", "control_start_time",
+           "rotor_drag", "drag_area_x", "turbulence_intensity", "rotor_radius"}  # the last four: air (issue 13)
 # SI decomposition (kg, m, s, rad exponents) of every unit the contract names.
 SI = {
     "1": {}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "rad": {"rad": 1}, "m/s": {"m": 1, "s": -1},
@@ -59,6 +72,7 @@ SI = {
     "N.m": {"kg": 1, "m": 2, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "N.s2": {"kg": 1, "m": 1},
     "N.m.s2": {"kg": 1, "m": 2}, "kg.m2": {"kg": 1, "m": 2}, "1/s": {"s": -1}, "1/s2": {"s": -2},
     "1/s3": {"s": -3},
+    "m2": {"m": 2}, "kg/m3": {"kg": 1, "m": -3},  # air (issue 13)
 }
 
 
