@@ -64,7 +64,7 @@ def with_air(rhs, p: Params, rotation_of_state, xm=SCALAR):
     ground_effect = ground_effect_enabled(p)
     radius, offset = p.rotor_radius, p.rotor_height
     on = radius > 0.0  # per vehicle in a batch: some may fly without ground effect
-    safe_radius = xm.maximum(radius, 1e-300)
+    safe_radius = xm.where(on, radius, 1.0)
 
     def air_rhs(s, u):
         thrust, tx, ty, tz, wx, wy, wz, omega_sum = u
