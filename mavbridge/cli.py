@@ -2,6 +2,7 @@
 
     mavbridge [--fmu quad.fmu] [--out udpout:127.0.0.1:14550 ...] [--sysid 1] [--instances N]
               [--speed 1.0] [--step 0.004] [--home LAT,LON,ALT] [--tlog PATH] [--signing-key HEX]
+              [--wind N,E,D] [--turbulence SIGMA[,SIGMA_Z]]
 
 Bad values end with a message naming the value and exit code 2. Ctrl-C or SIGTERM shut down
 cleanly (sockets closed, tlog complete).
@@ -16,6 +17,7 @@ import math
 import sys
 from pathlib import Path
 
+from .air import air_start_values, parse_turbulence, parse_wind  # air (issue 13)
 from .codec import parse_signing_key
 from .geo import PX4_SITL_HOME, Home
 from .link import parse_endpoint
@@ -120,6 +122,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_duration, help="stop after this much simulation time (s)")
     p.add_argument("--stats-json", type=Path, help="write run statistics (real-time factor, jitter, CPU) here at exit")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    # air (issue 13)
+    p.add_argument("--wind", type=parse_wind, metavar="N,E,D",
+                   help="steady wind: the air's velocity in m/s north, east, down (turns drag on; docs/air.md)")
+    p.add_argument("--turbulence", type=parse_turbulence, metavar="SIGMA[,SIGMA_Z]",
+                   help="Dryden turbulence intensity in m/s, horizontal [and vertical] (turns drag on)")
     return p
 
 
@@ -136,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
 
     options = BridgeOptions(fmu=args.fmu, outs=args.out, sysid=args.sysid, instances=args.instances,
                             first_instance=args.first_instance, speed=args.speed, step=args.step, home=args.home,
-                            tlog=args.tlog, signing_key=args.signing_key, duration=args.duration)
+                            tlog=args.tlog, signing_key=args.signing_key, duration=args.duration,
+                            parameters=air_start_values(args.wind, args.turbulence))  # air (issue 13)
     try:
         bridge = Bridge(options)
     except (OSError, ValueError) as error:

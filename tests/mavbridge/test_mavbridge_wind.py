@@ -1,0 +1,118 @@
+"""mavbridge --wind / --turbulence (issue 13): parsed in NED, handed to quad.fmu in ENU, and the built-in
+autopilot takes off, holds position leaning into the wind, and lands, in lockstep with the real FMU."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import development as M
+
+from mavbridge import modes
+from mavbridge.air import DRAG, air_start_values
+from mavbridge.bridge import BridgeOptions, Vehicle
+from mavbridge.cli import main, make_parser
+from mavbridge.codec import Decoder
+
+STEP = 0.004
+NAN = math.nan
+
+
+def test_wind_is_given_in_ned_and_reaches_the_fmu_in_enu():
+    args = make_parser().parse_args(["--wind", "1,4,-0.5", "--turbulence", "1.5"])
+    values = air_start_values(args.wind, args.turbulence)
+    assert (values["wind_x"], values["wind_y"], values["wind_z"]) == (4.0, 1.0, 0.5)
+    assert values["turbulence_intensity"] == 1.5 and values["turbulence_intensity_z"] == pytest.approx(0.795)
+    assert values["turbulence_airspeed"] == pytest.approx(math.hypot(1.0, 4.0))
+    assert all(values[k] == v for k, v in DRAG.items())
+    assert air_start_values(None, None) == {}  # no option: the vacuum, as before
+    sigma = make_parser().parse_args(["--turbulence", "2,0.4"]).turbulence
+    assert sigma == (2.0, 0.4)
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["--wind", "1,2"], "must be N,E,D"), (["--wind", "1,x,0"], "'x' is not a number"),
+    (["--wind", "0,nan,0"], "is not finite"), (["--wind", "0,80,0"], "within +-50"),
+    (["--turbulence", "-1"], "must be in [0, 50]"), (["--turbulence", "1,2,3"], "SIGMA or SIGMA,SIGMA_Z"),
+])
+def test_bad_wind_options_exit_2_naming_the_value(capsys, argv, problem):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert problem in err and "Traceback" not in err
+
+
+def _thrust_axis_east(s: dict) -> float:
+    """East component of body z: B e3 (paper eq. 6), x row."""
+    ph, th, ps = s["phi"], s["theta"], s["psi"]
+    return math.sin(ph) * math.sin(ps) + math.sin(th) * math.cos(ph) * math.cos(ps)
+
+
+class _Recorder:
+    stream = False
+    name = "recorder"
+
+    def __init__(self):
+        self.decoder = Decoder()
+        self.messages = []
+
+    def filenos(self):
+        return []
+
+    def receive(self, budget):
+        return []
+
+    def send(self, data):
+        self.messages += self.decoder.datagram(data)
+
+    def close(self):
+        pass
+
+
+def test_builtin_autopilot_holds_position_in_wind_and_lands(quad_fmu):
+    wind = make_parser().parse_args(["--wind", "0,4,0", "--turbulence", "0.5"])
+    options = BridgeOptions(outs=[], step=STEP, parameters=air_start_values(wind.wind, wind.turbulence))
+    v = Vehicle(0, 1, quad_fmu, options, None, None)
+    recorder = _Recorder()
+    v.station.links = [recorder]
+    gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
+
+    def command(cmd, *params):
+        p = list(params) + [0.0] * (7 - len(params))
+        data = bytes(M.MAVLink_command_long_message(1, 1, cmd, 0, *p).pack(gcs))
+        gcs.seq = (gcs.seq + 1) % 256
+        (msg,) = Decoder().datagram(data)
+        v.autopilot.handle(msg, v.host.time, v.host.time)
+        v.flush()
+        return [m for m in recorder.messages if m.get_type() == "COMMAND_ACK"][-1].result
+
+    def run_until(pred, timeout, each=None):
+        for _ in range(round(timeout / STEP)):
+            if pred():
+                return
+            if each:
+                each()
+            v.tick(v.host.time)
+        raise AssertionError(f"not within {timeout} s (t = {v.host.time:.2f})")
+
+    try:
+        assert v.host.param_values["rotor_drag"] == DRAG["rotor_drag"]
+        assert command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        assert command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, 5.0) == M.MAV_RESULT_ACCEPTED
+        run_until(lambda: v.autopilot.mode is modes.POSITION, 20)
+        samples = []
+        end = v.host.time + 12.0
+        run_until(lambda: v.host.time >= end, 13.0, lambda: samples.append(dict(v.state)))
+        late = samples[len(samples) // 2:]
+        # east wind (ENU x): the thrust axis leans west whatever the heading (the bridge faces north,
+        # so it is a roll), the vehicle drifts east a bounded amount and holds its height
+        assert all(_thrust_axis_east(s) < -0.1 for s in late)
+        assert all(0.5 < s["x"] < 8.0 for s in late)
+        assert all(abs(s["z"] - 5.0) < 1.0 for s in late)
+        assert max(abs(s["gust_x"]) for s in samples) > 0.05  # the gusts blow
+        assert command(M.MAV_CMD_NAV_LAND, 0, 0, 0, NAN) == M.MAV_RESULT_ACCEPTED
+        run_until(lambda: not v.autopilot.armed, 40)
+        assert v.state["landed"]
+    finally:
+        v.close()
