@@ -189,6 +189,8 @@ class BatchTurbulence:
             self.noise = np.array([noise_block(int(s), block) for s in self.unique]).reshape(
                 len(self.unique), BLOCK, NOISE_PER_STEP)
             self.block = block
+        if len(self.unique) == 1:  # one seed for all: plain floats broadcast, no (N, 5) gather per step
+            return tuple(float(x) for x in self.noise[0, row])
         return tuple(self.noise[self.which, row, :].T)
 
     def states_at(self, n: int, c) -> tuple:
