@@ -28,7 +28,7 @@ def test_dash_reaches_the_closed_form_terminal_speed(formulation):
     v.advance(Inputs(mode=1, eta_ref=(0.0, theta, 0.0)), 30.0)
     expected = math.sqrt(2.0 * p.m * p.g * math.tan(theta) / (p.air_density * area))
     out = v.outputs()
-    assert out["vx"] == pytest.approx(expected, rel=1e-6)
+    assert out["vx"] == pytest.approx(expected, rel=1e-9)  # measured: 3e-11 after 30 s
     assert abs(out["vz"]) < 1e-6 and abs(out["vy"]) < 1e-9
     assert out["drag_x"] == pytest.approx(-p.m * p.g * math.tan(theta), rel=1e-5)
 
