@@ -58,6 +58,8 @@ def _out(name, unit, description, type_="Real"):
     return Var(name, type_, "output", "discrete" if type_ != "Real" else "continuous", unit, None, description)
 
 
+_ENU = (("x", "east"), ("y", "north"), ("z", "up"))  # air (issue 13)
+
 QUAD_VARIABLES: tuple[Var, ...] = (
     # physical parameters
     _p("m", "kg", 0.468, "mass"),
@@ -168,15 +170,9 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _p("rotor_radius", "m", 0.0, "rotor radius R for ground effect, T/T_inf = 1/(1 - (R/4z)^2) "
        "(Cheeseman and Bennett 1955); 0 = off; needs ground_contact"),
     _p("rotor_height", "m", 0.1, "height of the rotor plane above z (the point resting on the ground)"),
-    _in("wind_x", "m/s", 0.0, "wind: the air's velocity, x (east)"),
-    _in("wind_y", "m/s", 0.0, "wind: the air's velocity, y (north)"),
-    _in("wind_z", "m/s", 0.0, "wind: the air's velocity, z (up)"),
-    _out("gust_x", "m/s", "Dryden turbulence added to the input wind, x (east)"),
-    _out("gust_y", "m/s", "Dryden turbulence added to the input wind, y (north)"),
-    _out("gust_z", "m/s", "Dryden turbulence added to the input wind, z (up)"),
-    _out("drag_x", "N", "aerodynamic drag force (rotor + body), x (inertial)"),
-    _out("drag_y", "N", "aerodynamic drag force, y"),
-    _out("drag_z", "N", "aerodynamic drag force, z"),
+    *(_in(f"wind_{a}", "m/s", 0.0, f"wind: the air's velocity, {a} ({d}, ENU)") for a, d in _ENU),
+    *(_out(f"gust_{a}", "m/s", f"Dryden turbulence added to the input wind, {a} ({d})") for a, d in _ENU),
+    *(_out(f"drag_{a}", "N", f"aerodynamic drag force (rotor + body), {a} ({d})") for a, d in _ENU),
     _out("ground_effect_gain", "1", "thrust factor from ground effect (1 = none)"),
 )
 

@@ -7,14 +7,13 @@ import math
 
 import pytest
 from pymavlink.dialects.v20 import development as M
+from test_mavbridge_lockstep import STEP, Recorder, Sim
 
 from mavbridge import modes
 from mavbridge.air import DRAG, air_start_values
 from mavbridge.bridge import BridgeOptions, Vehicle
 from mavbridge.cli import main, make_parser
-from mavbridge.codec import Decoder
 
-STEP = 0.004
 NAN = math.nan
 
 
@@ -49,61 +48,26 @@ def _thrust_axis_east(s: dict) -> float:
     return math.sin(ph) * math.sin(ps) + math.sin(th) * math.cos(ph) * math.cos(ps)
 
 
-class _Recorder:
-    stream = False
-    name = "recorder"
+class WindSim(Sim):
+    """test_mavbridge_lockstep's lockstep harness, with FMU start values."""
 
-    def __init__(self):
-        self.decoder = Decoder()
-        self.messages = []
-
-    def filenos(self):
-        return []
-
-    def receive(self, budget):
-        return []
-
-    def send(self, data):
-        self.messages += self.decoder.datagram(data)
-
-    def close(self):
-        pass
+    def __init__(self, fmu, parameters: dict):
+        self.v = Vehicle(0, 1, fmu, BridgeOptions(outs=[], step=STEP, parameters=parameters), None, None)
+        self.rec = Recorder()
+        self.v.station.links = [self.rec]
+        self.gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
 
 
 def test_builtin_autopilot_holds_position_in_wind_and_lands(quad_fmu):
     wind = make_parser().parse_args(["--wind", "0,4,0", "--turbulence", "0.5"])
-    options = BridgeOptions(outs=[], step=STEP, parameters=air_start_values(wind.wind, wind.turbulence))
-    v = Vehicle(0, 1, quad_fmu, options, None, None)
-    recorder = _Recorder()
-    v.station.links = [recorder]
-    gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
-
-    def command(cmd, *params):
-        p = list(params) + [0.0] * (7 - len(params))
-        data = bytes(M.MAVLink_command_long_message(1, 1, cmd, 0, *p).pack(gcs))
-        gcs.seq = (gcs.seq + 1) % 256
-        (msg,) = Decoder().datagram(data)
-        v.autopilot.handle(msg, v.host.time, v.host.time)
-        v.flush()
-        return [m for m in recorder.messages if m.get_type() == "COMMAND_ACK"][-1].result
-
-    def run_until(pred, timeout, each=None):
-        for _ in range(round(timeout / STEP)):
-            if pred():
-                return
-            if each:
-                each()
-            v.tick(v.host.time)
-        raise AssertionError(f"not within {timeout} s (t = {v.host.time:.2f})")
-
+    sim = WindSim(quad_fmu, air_start_values(wind.wind, wind.turbulence))
     try:
-        assert v.host.param_values["rotor_drag"] == DRAG["rotor_drag"]
-        assert command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
-        assert command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, 5.0) == M.MAV_RESULT_ACCEPTED
-        run_until(lambda: v.autopilot.mode is modes.POSITION, 20)
+        assert sim.v.host.param_values["rotor_drag"] == DRAG["rotor_drag"]
+        assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, 5.0) == M.MAV_RESULT_ACCEPTED
+        sim.run_until(lambda s: s.v.autopilot.mode is modes.POSITION, 20)
         samples = []
-        end = v.host.time + 12.0
-        run_until(lambda: v.host.time >= end, 13.0, lambda: samples.append(dict(v.state)))
+        sim.run(12.0, lambda s: samples.append(dict(s.s)))
         late = samples[len(samples) // 2:]
         # east wind (ENU x): the thrust axis leans west whatever the heading (the bridge faces north,
         # so it is a roll), the vehicle drifts east a bounded amount and holds its height
@@ -111,8 +75,8 @@ def test_builtin_autopilot_holds_position_in_wind_and_lands(quad_fmu):
         assert all(0.5 < s["x"] < 8.0 for s in late)
         assert all(abs(s["z"] - 5.0) < 1.0 for s in late)
         assert max(abs(s["gust_x"]) for s in samples) > 0.05  # the gusts blow
-        assert command(M.MAV_CMD_NAV_LAND, 0, 0, 0, NAN) == M.MAV_RESULT_ACCEPTED
-        run_until(lambda: not v.autopilot.armed, 40)
-        assert v.state["landed"]
+        assert sim.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, NAN) == M.MAV_RESULT_ACCEPTED
+        sim.run_until(lambda s: not s.v.autopilot.armed, 40)
+        assert sim.s["landed"]
     finally:
-        v.close()
+        sim.close()
