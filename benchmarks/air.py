@@ -33,15 +33,12 @@ INITIAL = InitialConditions(position=(0.0, 0.0, 2.0))
 INPUTS = Inputs(mode=2, position_ref=(1.0, -1.0, 2.5), wind=(4.0, 1.0, 0.0))
 
 
-def best_of(fn, repeats=1):
-    """Smallest CPU time of this process over `repeats` calls (s): other processes' load on a shared
-    machine inflates wall time, much less the CPU time spent here."""
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
+def cpu_seconds(fn) -> float:
+    """CPU time of this process for one call of fn (s): other processes' load on a shared machine
+    inflates wall time, much less the CPU time spent here."""
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def scalar_us_per_step(extra: dict, seconds: float = 2.0) -> float:
@@ -52,7 +49,7 @@ def scalar_us_per_step(extra: dict, seconds: float = 2.0) -> float:
         v.advance(INPUTS, seconds)
 
     Vehicle(p, INITIAL).advance(INPUTS, 0.01)  # warm caches (noise block, kernels)
-    return best_of(run) / (seconds / p.h) * 1e6
+    return cpu_seconds(run) / (seconds / p.h) * 1e6
 
 
 def batch_ns_per_vehicle_step(extra: dict, n: int, seconds: float = 0.2, seeds: bool = False) -> float:
@@ -65,7 +62,7 @@ def batch_ns_per_vehicle_step(extra: dict, n: int, seconds: float = 0.2, seeds: 
     def run():
         simulate_batch(params, initial, inputs, seconds)
 
-    return best_of(run) / (n * seconds / p.h) * 1e9
+    return cpu_seconds(run) / (n * seconds / p.h) * 1e9
 
 
 def main(rounds: int = 5) -> None:

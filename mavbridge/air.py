@@ -25,15 +25,12 @@ def _numbers(text: str, what: str, count: tuple[int, ...]) -> list[float]:
     if len(parts) not in count:
         shape = {(3,): "N,E,D", (1, 2): "SIGMA or SIGMA,SIGMA_Z"}[count]
         raise argparse.ArgumentTypeError(f"{what} {text!r} must be {shape} (m/s)")
-    values = []
-    for part in parts:
-        try:
-            v = float(part)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} {text!r}: {part!r} is not a number") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{what} {text!r}: {part!r} is not finite")
-        values.append(v)
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} {text!r}: comma-separated numbers expected") from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{what} {text!r}: every number must be finite")
     return values
 
 

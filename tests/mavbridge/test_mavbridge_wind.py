@@ -30,8 +30,8 @@ def test_wind_is_given_in_ned_and_reaches_the_fmu_in_enu():
 
 
 @pytest.mark.parametrize("argv, problem", [
-    (["--wind", "1,2"], "must be N,E,D"), (["--wind", "1,x,0"], "'x' is not a number"),
-    (["--wind", "0,nan,0"], "is not finite"), (["--wind", "0,80,0"], "within +-50"),
+    (["--wind", "1,2"], "must be N,E,D"), (["--wind", "1,x,0"], "'1,x,0': comma-separated numbers"),
+    (["--wind", "0,nan,0"], "must be finite"), (["--wind", "0,80,0"], "within +-50"),
     (["--turbulence", "-1"], "must be in [0, 50]"), (["--turbulence", "1,2,3"], "SIGMA or SIGMA,SIGMA_Z"),
 ])
 def test_bad_wind_options_exit_2_naming_the_value(capsys, argv, problem):
