@@ -279,9 +279,9 @@ class Vehicle:
     def _setup_air(self) -> None:
         p = self.params
         self._air = air_enabled(p)
-        if self.turbulence is not None:
+        if self.turbulence is not None and self.turbulence.seed == p.turbulence_seed:
             self.turbulence.set_params(p)
-        elif turbulence_enabled(p):
+        elif turbulence_enabled(p) or self.turbulence is not None:  # (a new seed: its stream from now on)
             self.turbulence = Turbulence(p)
             self.turbulence.states_at(getattr(self, "steps", 0))
 
