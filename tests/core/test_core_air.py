@@ -128,6 +128,7 @@ def gusts():
     return p, np.array([t.gust_at(n, 0.0, 4.0) for n in range(400_000)])
 
 
+@pytest.mark.slow
 def test_turbulence_variance_is_the_intensity(gusts):
     p, g = gusts
     sigma = np.array([p.turbulence_intensity, p.turbulence_intensity, p.turbulence_intensity_z])
@@ -136,6 +137,7 @@ def test_turbulence_variance_is_the_intensity(gusts):
     assert np.all(np.abs(g.mean(axis=0)) < 0.1 * sigma)
 
 
+@pytest.mark.slow
 def test_turbulence_spectrum_is_dryden_within_20_percent_per_band(gusts):
     """Welch estimates averaged over octave bands from 0.02 to 2.5 Hz (1/20 of Nyquist: little aliasing)."""
     from scipy.signal import welch

@@ -58,6 +58,7 @@ class WindSim(Sim):
         self.gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
 
 
+@pytest.mark.slow
 def test_builtin_autopilot_holds_position_in_wind_and_lands(quad_fmu):
     wind = make_parser().parse_args(["--wind", "0,4,0", "--turbulence", "0.5"])
     sim = WindSim(quad_fmu, air_start_values(wind.wind, wind.turbulence))

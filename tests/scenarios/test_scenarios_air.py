@@ -69,6 +69,7 @@ def test_air_figure_is_a_valid_png(air_runs, tmp_path, name):
     assert image.shape[0] >= 600 and image[..., :3].std() > 0.05
 
 
+@pytest.mark.slow
 def test_batch_sweep_over_wind_and_turbulence_agrees_with_fmpy(quad_fmu):
     """Four runs of wind_x x turbulence_intensity in one simulate_batch call; one of them again through fmpy."""
     scenario = load_scenario("air/wind_hover").with_stop_time(6.0)
