@@ -237,3 +237,14 @@ def test_wind_inputs_are_checked():
     v = Vehicle(Params(rotor_drag=1e-4))
     with pytest.raises(InputError, match="wind_y"):
         v.advance(Inputs(wind=(0.0, math.nan, 0.0)), 0.01)
+
+
+def test_the_accelerometer_feels_the_drag():
+    """Level hover in a side wind: the specific force along body x is the drag over the mass (heading east)."""
+    p = Params(rotor_drag=1e-4, drag_area_x=0.02)
+    v = Vehicle(p)
+    v.advance(Inputs(mode=1, wind=(5.0, 0.0, 0.0)), 0.5)
+    out = v.outputs()
+    assert out["drag_x"] > 0.2
+    assert out["acc_x"] == pytest.approx(out["drag_x"] / p.m, rel=1e-9)
+    assert out["acc_z"] == pytest.approx(out["thrust"] / p.m, rel=1e-9)

@@ -140,7 +140,7 @@ def test_input_table_rows_are_validated(tmp_path):
 def test_hold_tables_become_steps_and_every_input_is_in_the_signals():
     s = load_scenario("position_step")
     sig = s.input_signals()
-    assert sig.dtype.names[0] == "time" and len(sig.dtype.names) == 24  # time + every FMU input (motor1..4: issue 9; wind_x..z: issue 13)
+    assert sig.dtype.names[0] == "time" and len(sig.dtype.names) == 24  # time + every FMU input
     assert list(sig["time"]) == [0.0, 1.0, 1.0, 15.0]
     assert list(sig["z_ref"]) == [0.0, 0.0, 1.0, 1.0]
     assert list(sig["mode"]) == [2.0] * 4 and list(sig["efficiency3"]) == [1.0] * 4
