@@ -71,6 +71,7 @@ class QuadSlave(TableSlave):
             position_ref=(g["x_ref"], g["y_ref"], g["z_ref"]),
             efficiency=(g["efficiency1"], g["efficiency2"], g["efficiency3"], g["efficiency4"]),
             motors=(g["motor1"], g["motor2"], g["motor3"], g["motor4"]),
+            wind=(g["wind_x"], g["wind_y"], g["wind_z"]),  # air (issue 13)
         )
 
     # --- lifecycle ----------------------------------------------------------------------

@@ -16,6 +16,8 @@ OUTPUTS = [
     # sensors (interface.md, plant mode)
     "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "mag_x", "mag_y", "mag_z", "baro_pressure",
     "baro_temperature", "gps_lat", "gps_lon", "gps_alt", "gps_vn", "gps_ve", "gps_vd",
+    # air (issue 13)
+    "gust_x", "gust_y", "gust_z", "drag_x", "drag_y", "drag_z", "ground_effect_gain",
 ]
 
 
