@@ -48,4 +48,4 @@ def lag_fraction(dt: float, tau: float) -> float:
 def lagged_speeds(speeds, commands, dt: float, tau_up: float, tau_down: float) -> tuple:
     """Rotor speeds after dt of first-order lag towards the commanded speeds."""
     up, down = lag_fraction(dt, tau_up), lag_fraction(dt, tau_down)
-    return tuple(w + (c - w) * (up if c > w else down) for w, c in zip(speeds, commands))
+    return tuple(w + (c - w) * SCALAR.where(c > w, up, down) for w, c in zip(speeds, commands))

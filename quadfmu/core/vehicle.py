@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from . import dynamics_el, dynamics_quat
 from .aero import air_enabled, air_outputs  # air (issue 13)
 from .attitude_pid import attitude_control
+from .backend import SCALAR
 from .errors import DivergenceError, InputError, SingularityError
 from .frames import (
     body_rates,
@@ -256,7 +257,11 @@ class Vehicle:
         if inputs.mode == MOTOR_COMMANDS:
             speeds = tuple(rotor_speed_for_command(c, p.omega_max, p.motor_min, p.motor_max, p.motor_expo)
                            for c in inputs.motors)
-            return speeds, any(not 0.0 <= c <= 1.0 for c in inputs.motors)
+            # (c < 0) | (c > 1), not a chained comparison: the same for the finite commands validate()
+            # lets through, and it traces into C (quadfmu.native)
+            c1, c2, c3, c4 = inputs.motors
+            return speeds, (c1 < 0.0) | (c1 > 1.0) | (c2 < 0.0) | (c2 > 1.0) | (c3 < 0.0) | (c3 > 1.0) | (c4 < 0.0) | (
+                c4 > 1.0)
         w1, w2, w3, w4 = inputs.omega
         w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
         return (w1, w2, w3, w4), saturated
@@ -401,9 +406,8 @@ class Vehicle:
     def acceleration(self) -> tuple:
         """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
         a = self._rhs(self.state, self._rhs_input(self.wrench))[3:6]  # air (issue 13): drag is felt too
-        if self.landed and a[2] <= 0.0:
-            return (0.0, 0.0, 0.0)
-        return a
+        resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
+        return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
 
 
 def total_energy(p: Params, velocity, rates, z) -> float:

@@ -46,16 +46,16 @@ def literal(value: object) -> str:
     return f"({text})" if text.startswith("-") else text
 
 
-def _operand(sym: Sym) -> str:
+def _operand(sym: Sym, names: dict[int, str] | None = None) -> str:
     if sym.op == "const":
         return literal(sym.value)
     if sym.op == "var":
         return str(sym.value)
-    return f"t{sym.id}"
+    return names[sym.id] if names else f"t{sym.id}"
 
 
-def _expression(sym: Sym) -> str:
-    a = [_operand(x) for x in sym.args]
+def _expression(sym: Sym, names: dict[int, str]) -> str:
+    a = [_operand(x, names) for x in sym.args]
     if sym.op in _INFIX:
         return f"{a[0]} {_INFIX[sym.op]} {a[1]}"
     if sym.op == "neg":
@@ -64,6 +64,22 @@ def _expression(sym: Sym) -> str:
         return f"{sym.value}({', '.join(a)})"
     if sym.op == "where":
         return f"{a[0]} ? {a[1]} : {a[2]}"
+    raise ValueError(f"no C for node {sym.op}")
+
+
+def inline(sym: Sym) -> str:
+    """One C expression for a value (no temporaries): the text a dispatcher tests."""
+    if sym.op in ("const", "var"):
+        return _operand(sym)
+    a = [inline(x) for x in sym.args]
+    if sym.op in _INFIX:
+        return f"({a[0]} {_INFIX[sym.op]} {a[1]})"
+    if sym.op == "neg":
+        return f"(-{a[0]})"
+    if sym.op == "call":
+        return f"{sym.value}({', '.join(a)})"
+    if sym.op == "where":
+        return f"({a[0]} ? {a[1]} : {a[2]})"
     raise ValueError(f"no C for node {sym.op}")
 
 
@@ -94,14 +110,16 @@ def c_function(name: str, doc: str, arguments: list[Argument], results: list[Arg
                            *(r.declaration(True) for r in results)])
     lines = [f"/* {doc} */", f"{'static ' if static else ''}void {name}({signature})", "{", "    (void)p;"]
     nodes = reachable(syms)
+    # temporaries numbered in order, so two traces of the same computation read the same
+    names = {s.id: f"t{i}" for i, s in enumerate(nodes)}
     for s in nodes:
         ctype = "int" if s.kind == TRUTH else "double"
-        lines.append(f"    const {ctype} t{s.id} = {_expression(s)};")
+        lines.append(f"    const {ctype} {names[s.id]} = {_expression(s, names)};")
     k = 0
     for r in results:
         for i in range(r.size):
             s = syms[k]
-            text = _operand(s)
+            text = _operand(s, names)
             if s.kind == TRUTH:
                 text = f"({text} ? 1.0 : 0.0)"
             lines.append(f"    {r.name}[{i}] = {text};")

@@ -21,12 +21,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from types import SimpleNamespace
 
-from ..core import dynamics_el, dynamics_quat, integrators, params, vehicle
+import pymap3d
+
+from ..core import aero, dynamics_el, dynamics_quat, integrators, motors, params, turbulence, vehicle
 from ..core.attitude_pid import attitude_control
 from ..core.ground import rest_on_ground_el, rest_on_ground_quaternion
 from ..core.params import Params
 from ..core.position_hold import position_setpoints
 from ..core.rotors import clamp_rotor_speeds
+from ..core.sensors import SENSOR_OUTPUTS, SensorConfig, SensorModel
 from ..core.states import el_to_quaternion_state, quaternion_to_el_state
 from ..fmu.variables import INITIAL_NAMES, QUAD_VARIABLES
 from .emit_c import Argument, c_function, c_prototype, literal
@@ -34,6 +37,30 @@ from .tracer import Graph, SelectorBranch, TracingError, maximum, minimum, traci
 
 FORMULATIONS = {"el": dynamics_el, "quat": dynamics_quat}  # C suffix -> core module
 WRENCH = Argument("wrench", 4)
+# What the rhs takes (aero.py): the wrench, the air's velocity (ENU) and the sum of the rotor
+# speeds; a variant without drag or ground effect reads the wrench only.
+RHS_INPUT = Argument("u", 8)
+MATH_USERS = (motors, turbulence)  # core modules whose math.* calls take parameters
+# The sensors' state the outputs read (SensorModel): biases, this step's white noise, the GPS fix.
+SENSOR_STATE = (("accel_bias", 3), ("gyro_bias", 3), ("imu_noise", 6), ("baro_noise", 1), ("mag_noise", 3),
+                ("gps", 6))
+N_SENSOR_STATE = sum(n for _, n in SENSOR_STATE)
+
+
+# SensorConfig.__post_init__'s checks: finite, and >= 0 except where home is and its field
+SENSOR_FINITE = tuple(f.name for f in fields(SensorConfig) if f.name not in ("sensor_noise", "seed"))
+SENSOR_NON_NEGATIVE = tuple(n for n in SENSOR_FINITE if n not in ("home_lat", "home_lon", "home_alt", "mag_north",
+                                                                   "mag_east", "mag_down"))
+WGS84 = pymap3d.Ellipsoid.from_name("wgs84")  # what sensors.gps_position converts on
+
+
+def param_fields() -> tuple:
+    """The fields of QuadParams: Params, then SensorConfig (fixed parameters of the sensors)."""
+    return (*fields(Params), *fields(SensorConfig))
+
+
+def _rhs_input(p, u):
+    return u if aero.air_enabled(p) else u[:4]
 
 
 def selectors() -> dict[str, tuple]:
@@ -51,12 +78,12 @@ def selectors() -> dict[str, tuple]:
     return found
 
 
-def symbolic_params(graph: Graph, concrete: dict | None = None) -> Params:
-    """A Params whose fields are the C expressions `p->name`, except the `concrete` selector
-    values (validation skipped: there are no values)."""
+def symbolic_params(graph: Graph, concrete: dict | None = None, cls: type = Params):
+    """A Params (or SensorConfig) whose fields are the C expressions `p->name`, except the
+    `concrete` selector values (validation skipped: there are no values)."""
     concrete = concrete or {}
-    p = object.__new__(Params)
-    for f in fields(Params):
+    p = object.__new__(cls)
+    for f in fields(cls):
         value = concrete[f.name] if f.name in concrete else graph.var(f"p->{f.name}")
         object.__setattr__(p, f.name, value)
     return p
@@ -74,43 +101,56 @@ class Traced:
     body: Callable
 
     def generate(self) -> tuple[str, int]:
-        """The C text (variants and their dispatcher where the body branches on a selector) and
-        the number of operations."""
+        """The C text (variants and their dispatcher where the body branches on a selector or a
+        parameter-only condition) and the number of operations. Variants that come out the same
+        (drag on because of one coefficient or another) are written once."""
         variants = self._variants({})
         if len(variants) == 1:
             return variants[0][1], variants[0][2]
-        texts = [text for _, text, _ in variants] + [self._dispatcher([c for c, _, _ in variants])]
-        return "\n".join(texts), sum(n for _, _, n in variants)
+        texts, bodies, names, total = [], {}, [], 0
+        for i, (concrete, text, n) in enumerate(variants):
+            name = f"{self.name}__v{i}"
+            body = text.replace(f"void {self.name}(", "void @(", 1)
+            if body in bodies:
+                names.append((concrete, bodies[body]))
+                continue
+            bodies[body] = name
+            texts.append(body.replace("void @(", f"static void {name}(", 1))
+            names.append((concrete, name))
+            total += n
+        return "\n".join([*texts, self._dispatcher(names)]), total
 
     def _variants(self, concrete: dict) -> list[tuple[dict, str, int]]:
         try:
             return [(concrete, *self._trace(concrete))]
         except SelectorBranch as branch:
+            if branch.condition is not None:
+                key = ("?", branch.condition)
+                return [v for value in (False, True) for v in self._variants({**concrete, key: value})]
             name = next(n for n in branch.names if n not in concrete)
             return [v for value in selectors()[name] for v in self._variants({**concrete, name: value})]
 
-    def _variant_name(self, concrete: dict) -> str:
-        return self.name + "".join(f"__{k}{int(v)}" for k, v in concrete.items())
-
     def _trace(self, concrete: dict) -> tuple[str, int]:
-        graph = Graph({f"p->{n}": n for n in selectors() if n not in concrete})
-        with tracing():
-            p = symbolic_params(graph, concrete)
+        fixed = {k: v for k, v in concrete.items() if isinstance(k, str)}
+        graph = Graph({f"p->{n}": n for n in selectors() if n not in fixed})
+        graph.conditions = {k[1]: v for k, v in concrete.items() if not isinstance(k, str)}
+        with tracing(MATH_USERS):
+            p = symbolic_params(graph, fixed)
             args = [a.symbols(graph) for a in self.arguments]
             args = [s[0] if a.size == 1 else s for a, s in zip(self.arguments, args)]
             values = self.body(p, *args)
-        name = self._variant_name(concrete)
-        doc = self.doc + "".join(f", {k} = {v}" for k, v in concrete.items())
-        return c_function(name, doc, list(self.arguments), list(self.results), _flatten(values), graph,
-                          static=bool(concrete))
+        doc = self.doc + "".join(f", {k} = {v}" for k, v in concrete.items() if isinstance(k, str))
+        return c_function(self.name, doc, list(self.arguments), list(self.results), _flatten(values), graph)
 
-    def _dispatcher(self, variants: list[dict]) -> str:
+    def _dispatcher(self, variants: list[tuple[dict, str]]) -> str:
         names = ", ".join(["p", *(a.name for a in self.arguments), *(r.name for r in self.results)])
-        lines = [f"/* {self.doc}: the variant for the selector values in *p */", self.prototype()[:-1], "{"]
-        for concrete in variants[:-1]:
-            test = " && ".join(f"p->{k} == {int(v)}" for k, v in concrete.items())
-            lines.append(f"    if ({test}) {{ {self._variant_name(concrete)}({names}); return; }}")
-        lines += [f"    {self._variant_name(variants[-1])}({names});", "}"]
+        lines = [f"/* {self.doc}: the variant for the selector values and conditions in *p */",
+                 self.prototype()[:-1], "{"]
+        for concrete, name in variants[:-1]:
+            tests = [f"p->{k} == {int(v)}" if isinstance(k, str) else f"{'' if v else '!'}{k[1]}"
+                     for k, v in concrete.items()]
+            lines.append(f"    if ({' && '.join(tests)}) {{ {name}({names}); return; }}")
+        lines += [f"    {variants[-1][1]}({names});", "}"]
         return "\n".join(lines) + "\n"
 
     def prototype(self) -> str:
@@ -139,26 +179,29 @@ def _formulation_functions(suffix: str, module) -> list[Traced]:
 
     dopri = _with_tracing_builtins(integrators.dopri_kernel(n))
     ground = rest_on_ground_el if module is dynamics_el else rest_on_ground_quaternion
+    u = RHS_INPUT
     funcs = [
-        Traced(f"quad_rhs_{suffix}", f"{module.__name__}.make_rhs: d state / dt", (y, WRENCH), (Argument("dy", n),),
-               lambda p, y, u: rhs(p)(y, u)),
-        Traced(f"quad_euler_{suffix}", "integrators.euler_kernel over the rhs", (y, WRENCH, h), (out,),
-               lambda p, y, u, h: integrators.euler_kernel(n)(rhs(p), y, u, h)),
-        Traced(f"quad_semi_implicit_{suffix}", "integrators.semi_implicit_euler_step over the rhs", (y, WRENCH, h),
+        Traced(f"quad_rhs_{suffix}", f"{module.__name__}.make_rhs: d state / dt", (y, u), (Argument("dy", n),),
+               lambda p, y, u: rhs(p)(y, _rhs_input(p, u))),
+        Traced(f"quad_euler_{suffix}", "integrators.euler_kernel over the rhs", (y, u, h), (out,),
+               lambda p, y, u, h: integrators.euler_kernel(n)(rhs(p), y, _rhs_input(p, u), h)),
+        Traced(f"quad_semi_implicit_{suffix}", "integrators.semi_implicit_euler_step over the rhs", (y, u, h),
                (out,), lambda p, y, u, h: integrators.semi_implicit_euler_step(
-                   rhs(p), y, u, h, module.VELOCITY_SLOTS, module.POSITION_SLOTS)),
-        Traced(f"quad_rk4_{suffix}", "integrators.rk4_kernel over the rhs", (y, WRENCH, h), (out,),
-               lambda p, y, u, h: integrators.rk4_kernel(n)(rhs(p), y, u, h)),
+                   rhs(p), y, _rhs_input(p, u), h, module.VELOCITY_SLOTS, module.POSITION_SLOTS)),
+        Traced(f"quad_rk4_{suffix}", "integrators.rk4_kernel over the rhs", (y, u, h), (out,),
+               lambda p, y, u, h: integrators.rk4_kernel(n)(rhs(p), y, _rhs_input(p, u), h)),
         Traced(f"quad_dopri_{suffix}", "integrators.dopri_kernel: one Dormand-Prince try",
-               (y, WRENCH, h, Argument("k1", n), Argument("rtol"), Argument("atol")),
+               (y, u, h, Argument("k1", n), Argument("rtol"), Argument("atol")),
                (Argument("y_new", n), Argument("k7", n), Argument("scale")),
-               lambda p, y, u, h, k1, rtol, atol: dopri(rhs(p), y, u, h, k1, rtol, atol)),
+               lambda p, y, u, h, k1, rtol, atol: dopri(rhs(p), y, _rhs_input(p, u), h, k1, rtol, atol)),
         Traced(f"quad_ground_{suffix}", f"ground.{ground.__name__}", (y,), (out, Argument("landed")),
                lambda p, y: ground(y)),
         Traced(f"quad_outputs_{suffix}", "Vehicle.outputs, in OUTPUT_VRS order",
-               (y, WRENCH, Argument("omega_applied", 4), Argument("saturated"), Argument("landed")),
+               (y, WRENCH, Argument("omega_applied", 4), Argument("saturated"), Argument("landed"),
+                Argument("sensor", N_SENSOR_STATE), Argument("air", 6)),
                (Argument("out", len(OUTPUT_NAMES)),),
-               lambda p, y, u, w, s, landed: _outputs(p, module is dynamics_quat, y, u, w, s, landed)),
+               lambda p, y, u, w, s, landed, sensor, air: _outputs(p, module is dynamics_quat, y, u, w, s, landed,
+                                                                   sensor, air)),
     ]
     if module is dynamics_quat:
         funcs.append(Traced("quad_normalise_quat", "dynamics_quat.normalise", (y,), (out,),
@@ -169,13 +212,30 @@ def _formulation_functions(suffix: str, module) -> list[Traced]:
 OUTPUT_NAMES = tuple(v.name for v in QUAD_VARIABLES if v.causality == "output")
 
 
-def _outputs(p, quaternion, state, wrench, omega, saturated, landed):
+def _outputs(p, quaternion, state, wrench, omega, saturated, landed, sensor, air):
+    """Vehicle.outputs on a stand-in Vehicle whose state is the arguments (the sensors' through
+    SensorModel.readings, the air's through aero.air_outputs)."""
+    graph = state[0].graph
+    sensors = object.__new__(SensorModel)
+    sensors.config = symbolic_params(graph, cls=SensorConfig)
+    k = 0
+    for name, size in SENSOR_STATE:
+        setattr(sensors, name, sensor[k] if size == 1 else tuple(sensor[k:k + size]))
+        k += size
     fake = SimpleNamespace(params=p, quaternion=quaternion, state=tuple(state), wrench=tuple(wrench),
-                           omega_applied=tuple(omega), saturated=saturated, landed=landed)
+                           omega_applied=tuple(omega), saturated=saturated, landed=landed != 0.0,
+                           sensors=sensors, sensor_config=sensors.config, wind=tuple(air[0:3]), gust=tuple(air[3:6]),
+                           _air=aero.air_enabled(p), _rhs=rhs_of(p, quaternion))
+    fake._rhs_input = lambda w: vehicle.Vehicle._rhs_input(fake, w)
+    fake.acceleration = lambda: vehicle.Vehicle.acceleration(fake)
     out = vehicle.Vehicle.outputs(fake)
     if set(out) != set(OUTPUT_NAMES):
         raise TracingError(f"Vehicle.outputs and the FMU's outputs differ: {sorted(set(out) ^ set(OUTPUT_NAMES))}")
     return [out[name] for name in OUTPUT_NAMES]
+
+
+def rhs_of(p, quaternion):
+    return (dynamics_quat if quaternion else dynamics_el).make_rhs(p)
 
 
 def traced_functions() -> list[Traced]:
@@ -198,6 +258,24 @@ def traced_functions() -> list[Traced]:
                 Argument("integral", 3), Argument("h")),
                (speeds, sat, Argument("integral_out", 3), Argument("wrench_command", 4)),
                lambda p, eta, deta, ref, thrust, integral, h: attitude_control(eta, deta, ref, thrust, integral, p, h)),
+        Traced("quad_motor_speeds", "Vehicle._open_loop_speeds in mode 3 (motors.rotor_speed_for_command)",
+               (Argument("motors", 4),), (speeds, sat),
+               lambda p, c: vehicle.Vehicle._open_loop_speeds(SimpleNamespace(params=p),
+                                                              SimpleNamespace(mode=vehicle.MOTOR_COMMANDS, motors=c))),
+        Traced("quad_lagged_speeds", "motors.lagged_speeds: first-order motor lag over h",
+               (Argument("omega", 4), Argument("command", 4), Argument("h")), (speeds,),
+               lambda p, w, c, h: motors.lagged_speeds(w, c, h, p.motor_tau_up, p.motor_tau_down)),
+        Traced("quad_turbulence_coefficients", "turbulence.coefficients: the Dryden filters' exact step", (),
+               (Argument("c", 12),), lambda p: turbulence.coefficients(p)),
+        Traced("quad_turbulence_stationary", "turbulence.stationary_state", (Argument("noise", 5),),
+               (Argument("z", 5),), lambda p, noise: turbulence.stationary_state(noise)),
+        Traced("quad_turbulence_step", "turbulence.filter_step", (Argument("z", 5), Argument("noise", 5),
+                                                                  Argument("c", 12)),
+               (Argument("z_out", 5),), lambda p, z, noise, c: turbulence.filter_step(z, noise, c)),
+        Traced("quad_gust", "turbulence.gust (Turbulence.gust_at)", (Argument("z", 5), Argument("wind_x"),
+                                                                      Argument("wind_y")),
+               (Argument("gust", 3),), lambda p, z, wx, wy: turbulence.gust(
+                   z, p.turbulence_intensity, p.turbulence_intensity_z, wx, wy)),
         Traced("quad_position_setpoints", "position_hold.position_setpoints: (phi_ref, theta_ref, thrust)",
                (Argument("position", 3), Argument("velocity", 3), Argument("attitude", 3),
                 Argument("position_ref", 3)), (Argument("setpoints", 3),),
@@ -223,7 +301,7 @@ def header(funcs: list[Traced]) -> str:
              f"#define QUAD_N_OUTPUTS {len(OUTPUT_NAMES)}", ""]
     lines += [f"#define VR_{_c_ident(v.name)} {i}" for i, v in enumerate(QUAD_VARIABLES)]
     lines += ["", "typedef struct {"]
-    lines += [f"    {_param_ctype(f)} {f.name};" for f in fields(Params)]
+    lines += [f"    {_param_ctype(f)} {f.name};" for f in param_fields()]
     lines += ["} QuadParams;", "",
               "typedef enum { QUAD_REAL, QUAD_INTEGER, QUAD_BOOLEAN, QUAD_STRING } QuadType;",
               "typedef enum { QUAD_PARAMETER, QUAD_INPUT, QUAD_OUTPUT } QuadCausality;",
@@ -235,6 +313,11 @@ def header(funcs: list[Traced]) -> str:
               "extern const int QUAD_POSITIVE_VRS[];", "extern const int QUAD_N_POSITIVE;",
               "extern const int QUAD_NON_NEGATIVE_VRS[];", "extern const int QUAD_N_NON_NEGATIVE;",
               "extern const int QUAD_FINITE_VRS[];", "extern const int QUAD_N_FINITE;",
+              "extern const int QUAD_AIR_POSITIVE_VRS[];", "extern const int QUAD_N_AIR_POSITIVE;",
+              "extern const int QUAD_AIR_NON_NEGATIVE_VRS[];", "extern const int QUAD_N_AIR_NON_NEGATIVE;",
+              "extern const int QUAD_SENSOR_FINITE_VRS[];", "extern const int QUAD_N_SENSOR_FINITE;",
+              "extern const int QUAD_SENSOR_NON_NEGATIVE_VRS[];", "extern const int QUAD_N_SENSOR_NON_NEGATIVE;",
+              "void quad_keep_sensor_config(const QuadParams *from, QuadParams *to);",
               "extern const int QUAD_MODES[];", "extern const int QUAD_N_MODES;",
               "void quad_params_from_values(const double *values, QuadParams *p);",
               "void quad_values_from_params(const QuadParams *p, double *values);", "",
@@ -245,7 +328,12 @@ def header(funcs: list[Traced]) -> str:
               f"#define QUAD_MAX_RATE {literal(vehicle.MAX_RATE)}",
               f"#define QUAD_N_FORMULATIONS {len(params.FORMULATIONS)}",
               f"#define QUAD_N_INTEGRATORS {len(params.INTEGRATORS)}",
-              f"#define QUAD_RK45_MAX_STEPS {_default(integrators.rk45_advance, 'max_steps')}", ""]
+              f"#define QUAD_RK45_MAX_STEPS {_default(integrators.rk45_advance, 'max_steps')}",
+              f"#define QUAD_N_SENSOR_STATE {N_SENSOR_STATE}",
+              f"#define QUAD_TURBULENCE_BLOCK {turbulence.BLOCK}",
+              f"#define QUAD_TURBULENCE_NOISE_PER_STEP {turbulence.NOISE_PER_STEP}",
+              f"#define QUAD_WGS84_A {literal(WGS84.semimajor_axis)}",
+              f"#define QUAD_WGS84_B {literal(WGS84.semiminor_axis)}", ""]
     lines += [f.prototype() for f in funcs]
     lines += ["", "#endif", ""]
     return "\n".join(lines)
@@ -274,25 +362,32 @@ def tables() -> str:
     lines.append("};")
     lines.append("const int QUAD_OUTPUT_VRS[QUAD_N_OUTPUTS] = {" + ", ".join(str(vr[n]) for n in OUTPUT_NAMES) + "};")
     lines.append("const int QUAD_INITIAL_VRS[12] = {" + ", ".join(str(vr[n]) for n in INITIAL_NAMES) + "};")
-    for c_name, names in (("POSITIVE", params._POSITIVE), ("NON_NEGATIVE", params._NON_NEGATIVE)):
+    for c_name, names in (("POSITIVE", params._POSITIVE), ("NON_NEGATIVE", params._NON_NEGATIVE),
+                          ("AIR_POSITIVE", params._AIR_POSITIVE), ("AIR_NON_NEGATIVE", params._AIR_NON_NEGATIVE),
+                          ("SENSOR_FINITE", SENSOR_FINITE), ("SENSOR_NON_NEGATIVE", SENSOR_NON_NEGATIVE)):
         lines.append(f"const int QUAD_{c_name}_VRS[] = {{" + ", ".join(str(vr[n]) for n in names) + "};")
         lines.append(f"const int QUAD_N_{c_name} = {len(names)};")
-    finite = [f.name for f in fields(Params) if f.name not in ("formulation", "integrator", "ground_contact")]
+    finite = [f.name for f in fields(Params)
+              if f.name not in ("formulation", "integrator", "ground_contact", "turbulence_seed")]
     lines.append("const int QUAD_FINITE_VRS[] = {" + ", ".join(str(vr[n]) for n in finite) + "};")
     lines.append(f"const int QUAD_N_FINITE = {len(finite)};")
     lines.append("const int QUAD_MODES[] = {" + ", ".join(str(m) for m in vehicle.MODES) + "};")
     lines.append(f"const int QUAD_N_MODES = {len(vehicle.MODES)};")
     lines.append("void quad_params_from_values(const double *values, QuadParams *p)")
     lines.append("{")
-    for f in fields(Params):
+    for f in param_fields():
         if f.name not in vr:
             raise TracingError(f"Params.{f.name} is not an FMU variable")
         cast = "" if _param_ctype(f) == "double" else "(int)"
         lines.append(f"    p->{f.name} = {cast}values[VR_{_c_ident(f.name)}];")
     lines.append("}")
+    lines.append("void quad_keep_sensor_config(const QuadParams *from, QuadParams *to)")
+    lines.append("{")
+    lines += [f"    to->{f.name} = from->{f.name};" for f in fields(SensorConfig)]
+    lines.append("}")
     lines.append("void quad_values_from_params(const QuadParams *p, double *values)")
     lines.append("{")
-    lines += [f"    values[VR_{_c_ident(f.name)}] = p->{f.name};" for f in fields(Params)]
+    lines += [f"    values[VR_{_c_ident(f.name)}] = p->{f.name};" for f in param_fields()]
     lines.append("}")
     return "\n".join(lines) + "\n"
 

@@ -22,6 +22,7 @@ import math
 import operator
 from collections.abc import Iterator
 from contextlib import contextmanager
+from types import SimpleNamespace
 
 from ..core import backend
 
@@ -34,11 +35,16 @@ class TracingError(TypeError):
 
 class SelectorBranch(Exception):
     """Python control flow on a value that depends on selectors only (fixed Integer parameters
-    with a known set of values, such as the frame layout): the caller traces once per value."""
+    with a known set of values, such as the frame layout): the caller traces once per value.
 
-    def __init__(self, names: tuple[str, ...]) -> None:
-        super().__init__(f"branch on {', '.join(names)}")
+    Or, with `condition` (its C text), on a truth value computed from parameters only (`if
+    p.motor_tau_up <= 0.0`, "is drag on?"): the caller traces once per truth value, and the C
+    dispatcher evaluates the condition at run time."""
+
+    def __init__(self, names: tuple[str, ...], condition: str | None = None) -> None:
+        super().__init__(f"branch on {condition or ', '.join(names)}")
         self.names = names
+        self.condition = condition
 
 
 class Graph:
@@ -48,6 +54,7 @@ class Graph:
         self.nodes: list[Sym] = []
         self._index: dict[tuple, Sym] = {}
         self.selectors = selectors or {}  # C name of an input -> the selector it is
+        self.conditions: dict[str, bool] = {}  # C text of a parameter-only condition -> its value here
 
     def node(self, op: str, args: tuple, kind: str = REAL, value: object = None) -> Sym:
         key = (op, value if op != "const" else repr(value), *(a.id for a in args))
@@ -151,10 +158,23 @@ class Sym:
             stack.extend(s.args)
         return found
 
+    def any(self) -> Sym:
+        """numpy's reduction, of one value (the core's "any vehicle of the batch?" tests)."""
+        return self
+
     def __bool__(self) -> bool:
         inputs = self.inputs()
+        if self.op == "const":
+            return bool(self.value)
         if inputs and inputs <= set(self.graph.selectors):
             raise SelectorBranch(tuple(sorted(self.graph.selectors[i] for i in inputs)))
+        if inputs and self.kind == TRUTH and all(i.startswith("p->") for i in inputs):
+            from .emit_c import inline
+
+            text = inline(self)
+            if text in self.graph.conditions:
+                return self.graph.conditions[text]
+            raise SelectorBranch((), text)
         raise TracingError("Python control flow on a traced value (an `if`, `and`, `or` or `not` on it); "
                            "write the formula with xm.where so it runs on arrays and in C alike")
 
@@ -229,9 +249,15 @@ TRACING_FUNCTIONS = {
 }
 
 
+# What core modules that call `math.*` on parameters (motor lag, Dryden coefficients) see while tracing.
+TRACING_MATH = SimpleNamespace(pi=math.pi, inf=math.inf, **{
+    name: _traced(name, getattr(math, name)) for name in ("sin", "cos", "sqrt", "exp", "expm1", "log", "atan2")})
+
+
 @contextmanager
-def tracing() -> Iterator[None]:
-    """While active, backend.SCALAR's functions accept Syms (floats still work as before)."""
+def tracing(math_users: tuple = ()) -> Iterator[None]:
+    """While active, backend.SCALAR's functions accept Syms (floats still work as before), and so
+    does `math` as the modules `math_users` see it."""
     saved = {name: getattr(backend.SCALAR, name) for name in TRACING_FUNCTIONS}
     missing = set(vars(backend.SCALAR)) - set(saved) - {"pi"}
     if missing:
@@ -239,7 +265,11 @@ def tracing() -> Iterator[None]:
     try:
         for name, fn in TRACING_FUNCTIONS.items():
             setattr(backend.SCALAR, name, fn)
+        for module in math_users:
+            module.math = TRACING_MATH
         yield
     finally:
         for name, fn in saved.items():
             setattr(backend.SCALAR, name, fn)
+        for module in math_users:
+            module.math = math

@@ -99,7 +99,9 @@ static QuadInputs inputs_of(const double *v)
                      {v[VR_phi_ref], v[VR_theta_ref], v[VR_psi_ref]},
                      v[VR_thrust_ref],
                      {v[VR_x_ref], v[VR_y_ref], v[VR_z_ref]},
-                     {v[VR_efficiency1], v[VR_efficiency2], v[VR_efficiency3], v[VR_efficiency4]}};
+                     {v[VR_efficiency1], v[VR_efficiency2], v[VR_efficiency3], v[VR_efficiency4]},
+                     {v[VR_motor1], v[VR_motor2], v[VR_motor3], v[VR_motor4]},
+                     {v[VR_wind_x], v[VR_wind_y], v[VR_wind_z]}};
     return in;
 }
 

@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "vehicle.h"
+#include "geodetic.h"
 
 static QuadResult fail(char *message, QuadResult code, const char *format, ...)
 {
@@ -74,6 +75,50 @@ QuadResult quad_validate_params(const QuadParams *p, char *message)
     }
     if (p->max_tilt >= QUAD_PI / 2) return parameter_error(message, VR_max_tilt, p->max_tilt, "must be < pi/2");
     if (p->rtol >= 1.0) return parameter_error(message, VR_rtol, p->rtol, "must be < 1");
+    if (p->frame != 1 && p->frame != 2)
+        return parameter_error(message, VR_frame, p->frame, "must be one of [1, 2] (1 = plus, 2 = X)");
+    if (p->spin_direction != 1 && p->spin_direction != -1)
+        return parameter_error(message, VR_spin_direction, p->spin_direction, "must be 1 or -1");
+    if (!(p->motor_min < p->motor_max && p->motor_max <= 1.0)) {
+        char reason[80], text[40];
+        quad_repr(p->motor_min, text, sizeof text);
+        snprintf(reason, sizeof reason, "must be in (motor_min = %s, 1]", text);
+        return parameter_error(message, VR_motor_max, p->motor_max, reason);
+    }
+    if (p->motor_expo > 1.0) return parameter_error(message, VR_motor_expo, p->motor_expo, "must be in [0, 1]");
+    /* params.validate_air */
+    for (int i = 0; i < QUAD_N_AIR_NON_NEGATIVE; ++i)
+        if (values[QUAD_AIR_NON_NEGATIVE_VRS[i]] < 0.0)
+            return parameter_error(message, QUAD_AIR_NON_NEGATIVE_VRS[i], values[QUAD_AIR_NON_NEGATIVE_VRS[i]],
+                                   "must be >= 0");
+    for (int i = 0; i < QUAD_N_AIR_POSITIVE; ++i)
+        if (values[QUAD_AIR_POSITIVE_VRS[i]] <= 0.0)
+            return parameter_error(message, QUAD_AIR_POSITIVE_VRS[i], values[QUAD_AIR_POSITIVE_VRS[i]], "must be > 0");
+    if (p->turbulence_seed < 0)
+        return parameter_error(message, VR_turbulence_seed, p->turbulence_seed, "must be an integer in [0, 2^31)");
+    if (p->rotor_radius > 0.0 && !p->ground_contact)
+        return parameter_error(message, VR_rotor_radius, p->rotor_radius,
+                               "ground effect (rotor_radius > 0) needs ground_contact");
+    return QUAD_OK;
+}
+
+/* SensorConfig.__post_init__, with its messages */
+static QuadResult validate_sensor_config(const QuadParams *p, char *message)
+{
+    double values[QUAD_N_VARIABLES];
+    quad_values_from_params(p, values);
+    for (int i = 0; i < QUAD_N_SENSOR_FINITE; ++i) {
+        const int vr = QUAD_SENSOR_FINITE_VRS[i];
+        if (!isfinite(values[vr])) return parameter_error(message, vr, values[vr], "must be a finite number");
+        for (int j = 0; j < QUAD_N_SENSOR_NON_NEGATIVE; ++j)
+            if (QUAD_SENSOR_NON_NEGATIVE_VRS[j] == vr && values[vr] < 0.0)
+                return parameter_error(message, vr, values[vr], "must be >= 0");
+    }
+    if (!(-90.0 < p->home_lat && p->home_lat < 90.0))
+        return parameter_error(message, VR_home_lat, p->home_lat, "must be in (-90, 90) deg");
+    if (!(-180.0 <= p->home_lon && p->home_lon <= 180.0))
+        return parameter_error(message, VR_home_lon, p->home_lon, "must be in [-180, 180] deg");
+    if (p->gps_rate <= 0.0) return parameter_error(message, VR_gps_rate, p->gps_rate, "must be > 0");
     return QUAD_OK;
 }
 
@@ -96,6 +141,137 @@ static QuadResult check_euler_regular(double theta, const double *theta_before, 
     return QUAD_OK;
 }
 
+/* --- air: turbulence (turbulence.Turbulence) ------------------------------------------------ */
+static int turbulence_enabled(const QuadParams *p)
+{
+    return p->turbulence_intensity > 0.0 || p->turbulence_intensity_z > 0.0;
+}
+
+static int air_enabled(const QuadParams *p)
+{
+    return p->rotor_drag > 0.0 || p->drag_area_x > 0.0 || p->drag_area_y > 0.0 || p->drag_area_z > 0.0 ||
+           p->rotor_radius > 0.0;
+}
+
+/* turbulence.step_noise(seed, n), for the n the stream is at (else it is repositioned) */
+static void step_noise(QuadNoiseStream *stream, int seed, long long n, double noise[5])
+{
+    const long long row = n % QUAD_TURBULENCE_BLOCK;
+    if (n != stream->next || row == 0) {
+        quad_random_seed(&stream->random, ((uint64_t)seed << 32) | (uint64_t)(n / QUAD_TURBULENCE_BLOCK));
+        stream->has_spare = 0;
+        for (long long i = 0; i < row * QUAD_TURBULENCE_NOISE_PER_STEP; ++i) {
+            if (stream->has_spare) stream->has_spare = 0;
+            else { quad_random(&stream->random); quad_random(&stream->random); stream->has_spare = 1; }
+        }
+    }
+    for (int i = 0; i < QUAD_TURBULENCE_NOISE_PER_STEP; ++i) {
+        if (stream->has_spare) {
+            noise[i] = stream->spare;
+            stream->has_spare = 0;
+        } else { /* noise_block's Box-Muller: radius first, then angle */
+            const double radius = sqrt(-2.0 * log(1.0 - quad_random(&stream->random)));
+            const double angle = 2.0 * QUAD_PI * quad_random(&stream->random);
+            noise[i] = radius * cos(angle);
+            stream->spare = radius * sin(angle);
+            stream->has_spare = 1;
+        }
+    }
+    stream->next = n + 1;
+}
+
+static void turbulence_reset(QuadVehicle *v)
+{
+    double noise[5];
+    v->s.turbulence_n = 0;
+    v->s.turbulence_noise.next = -1;
+    step_noise(&v->s.turbulence_noise, v->turbulence_seed, 0, noise);
+    quad_turbulence_stationary(&v->p, noise, v->s.turbulence_z);
+}
+
+/* Turbulence.states_at */
+static void turbulence_states_at(QuadVehicle *v, long long n)
+{
+    while (v->s.turbulence_n < n) {
+        double noise[5], z[5];
+        v->s.turbulence_n += 1;
+        step_noise(&v->s.turbulence_noise, v->turbulence_seed, v->s.turbulence_n, noise);
+        quad_turbulence_step(&v->p, v->s.turbulence_z, noise, v->turbulence_c, z);
+        memcpy(v->s.turbulence_z, z, sizeof z);
+    }
+}
+
+/* Vehicle._setup_air */
+static void setup_air(QuadVehicle *v)
+{
+    const QuadParams *p = &v->p;
+    v->air = air_enabled(p);
+    if (v->has_turbulence && v->turbulence_seed == p->turbulence_seed) {
+        quad_turbulence_coefficients(p, v->turbulence_c);
+    } else if (turbulence_enabled(p) || v->has_turbulence) { /* a new seed: its stream from now on */
+        v->has_turbulence = 1;
+        v->turbulence_seed = p->turbulence_seed;
+        quad_turbulence_coefficients(p, v->turbulence_c);
+        turbulence_reset(v);
+        turbulence_states_at(v, v->s.steps);
+    }
+}
+
+/* --- sensors (sensors.SensorModel) ---------------------------------------------------------- */
+enum { ACCEL_BIAS = 0, GYRO_BIAS = 3, IMU_NOISE = 6, BARO_NOISE = 12, MAG_NOISE = 13, GPS = 16 };
+
+/* SensorModel.sample: this step's noise over dt of IMU time, and a GPS fix if one is due at t */
+static void sensors_sample(QuadVehicle *v, double t, double dt)
+{
+    const QuadParams *c = &v->p;
+    QuadSnapshot *s = &v->s;
+    QuadRandom *r = &s->sensor_random;
+    double *x = s->sensor;
+    if (c->sensor_noise && dt > 0.0) {
+        const double root = sqrt(dt);
+        for (int i = 0; i < 3; ++i) x[GYRO_BIAS + i] = x[GYRO_BIAS + i] + quad_gauss(r, 0.0, c->gyro_bias_walk * root);
+        for (int i = 0; i < 3; ++i)
+            x[ACCEL_BIAS + i] = x[ACCEL_BIAS + i] + quad_gauss(r, 0.0, c->accel_bias_walk * root);
+        const double white_g = c->gyro_noise / root, white_a = c->accel_noise / root;
+        for (int i = 0; i < 3; ++i) x[IMU_NOISE + i] = quad_gauss(r, 0.0, white_a);
+        for (int i = 0; i < 3; ++i) x[IMU_NOISE + 3 + i] = quad_gauss(r, 0.0, white_g);
+        x[BARO_NOISE] = quad_gauss(r, 0.0, c->baro_noise);
+        for (int i = 0; i < 3; ++i) x[MAG_NOISE + i] = quad_gauss(r, 0.0, c->mag_noise);
+    }
+    const double period = 1.0 / c->gps_rate;
+    if (!s->has_gps || t >= s->gps_time + period * (1.0 - 1e-9)) {
+        if (!s->has_gps) s->gps_time = t;
+        else {
+            long long k = (long long)((t - s->gps_time) / period + 1e-9);
+            s->gps_time = s->gps_time + period * (double)(k > 1 ? k : 1);
+        }
+        s->has_gps = 1;
+        double px = s->state[0], py = s->state[1], pz = s->state[2], vx = s->state[3], vy = s->state[4],
+               vz = s->state[5];
+        if (c->sensor_noise) {
+            px = px + quad_gauss(r, 0.0, c->gps_noise_h);
+            py = py + quad_gauss(r, 0.0, c->gps_noise_h);
+            pz = pz + quad_gauss(r, 0.0, c->gps_noise_v);
+            vx = vx + quad_gauss(r, 0.0, c->gps_vel_noise);
+            vy = vy + quad_gauss(r, 0.0, c->gps_vel_noise);
+            vz = vz + quad_gauss(r, 0.0, c->gps_vel_noise);
+        }
+        quad_enu2geodetic(px, py, pz, c->home_lat, c->home_lon, c->home_alt, x + GPS);
+        x[GPS + 3] = vy;
+        x[GPS + 4] = vx;
+        x[GPS + 5] = -vz;
+    }
+}
+
+static void sensors_reset(QuadVehicle *v)
+{
+    memset(v->s.sensor, 0, sizeof v->s.sensor);
+    v->s.has_gps = 0;
+    v->s.gps_time = -INFINITY;
+    const long long seed = v->p.seed;
+    quad_random_seed(&v->s.sensor_random, (uint64_t)(seed < 0 ? -seed : seed));
+}
+
 void quad_vehicle_reset(QuadVehicle *v)
 {
     memset(&v->s, 0, sizeof v->s);
@@ -110,6 +286,9 @@ void quad_vehicle_reset(QuadVehicle *v)
         memcpy(v->s.state, y, sizeof y);
         v->s.landed = landed != 0.0;
     }
+    if (v->has_turbulence) turbulence_reset(v);
+    sensors_reset(v);
+    sensors_sample(v, v->s.t, 0.0);
 }
 
 QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double initial[12], double control_start_time,
@@ -117,8 +296,9 @@ QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double i
 {
     static const char *initial_names[12] = {"x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0",
                                             "dtheta0", "dpsi0"};
-    QuadResult r = quad_validate_params(p, message);
+    QuadResult r = validate_sensor_config(p, message); /* the FMU builds the SensorConfig first */
     if (r) return r;
+    if ((r = quad_validate_params(p, message))) return r;
     memset(v, 0, sizeof *v);
     v->p = *p;
     v->quaternion = p->formulation == 2;
@@ -132,6 +312,7 @@ QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double i
     memcpy(v->initial, initial, sizeof v->initial);
     v->control_start_time = control_start_time;
     v->start_time = start_time;
+    setup_air(v);
     quad_vehicle_reset(v);
     return QUAD_OK;
 }
@@ -148,7 +329,13 @@ QuadResult quad_vehicle_set_params(QuadVehicle *v, const QuadParams *p, char *me
     if (p->rtol != v->p.rtol) return input_error(message, "rtol", p->rtol, "is fixed after initialisation");
     if (p->ground_contact != v->p.ground_contact)
         return input_error(message, "ground_contact", p->ground_contact, "is fixed after initialisation");
+    if (p->frame != v->p.frame) return input_error(message, "frame", p->frame, "is fixed after initialisation");
+    if (p->spin_direction != v->p.spin_direction)
+        return input_error(message, "spin_direction", p->spin_direction, "is fixed after initialisation");
+    const QuadParams before = v->p;
     v->p = *p;
+    quad_keep_sensor_config(&before, &v->p); /* the sensors' configuration is the one they started with */
+    setup_air(v);
     return QUAD_OK;
 }
 
@@ -157,15 +344,16 @@ static QuadResult validate_inputs(const QuadInputs *in, char *message)
 {
     static const char *names[] = {"omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref", "x_ref",
                                   "y_ref", "z_ref", "efficiency1", "efficiency2", "efficiency3", "efficiency4",
-                                  "thrust_ref"};
+                                  "motor1", "motor2", "motor3", "motor4", "thrust_ref"};
+    static const char *wind_names[] = {"wind_x", "wind_y", "wind_z"};
     const double values[] = {in->omega[0], in->omega[1], in->omega[2], in->omega[3], in->eta_ref[0], in->eta_ref[1],
                              in->eta_ref[2], in->position_ref[0], in->position_ref[1], in->position_ref[2],
                              in->efficiency[0], in->efficiency[1], in->efficiency[2], in->efficiency[3],
-                             in->thrust_ref};
+                             in->motors[0], in->motors[1], in->motors[2], in->motors[3], in->thrust_ref};
     int known = 0;
     for (int i = 0; i < QUAD_N_MODES; ++i) known |= in->mode == QUAD_MODES[i];
-    if (!known) return fail(message, QUAD_INPUT_ERROR, "input mode=%d: must be one of (0, 1, 2)", in->mode);
-    for (int i = 0; i < 15; ++i)
+    if (!known) return fail(message, QUAD_INPUT_ERROR, "input mode=%d: must be one of (0, 1, 2, 3)", in->mode);
+    for (int i = 0; i < 19; ++i)
         if (!isfinite(values[i])) return input_error(message, names[i], values[i], "must be a finite number");
     for (int i = 0; i < 4; ++i)
         if (in->omega[i] < 0.0) return input_error(message, names[i], in->omega[i], "rotor speed commands must be >= 0");
@@ -173,6 +361,8 @@ static QuadResult validate_inputs(const QuadInputs *in, char *message)
         if (in->efficiency[i] < 0.0) return input_error(message, names[10 + i], in->efficiency[i], "must be >= 0");
     if (in->thrust_ref < 0.0)
         return input_error(message, "thrust_ref", in->thrust_ref, "must be >= 0 (0 = hold the weight)");
+    for (int i = 0; i < 3; ++i)
+        if (!isfinite(in->wind[i])) return input_error(message, wind_names[i], in->wind[i], "must be a finite number");
     return QUAD_OK;
 }
 
@@ -277,17 +467,20 @@ static void control(QuadVehicle *v, const QuadInputs *in, double speeds[4], int 
     *saturated = sat != 0.0;
 }
 
+static int lagged(const QuadParams *p) { return p->motor_tau_up > 0.0 || p->motor_tau_down > 0.0; }
+
 /* Vehicle._substep: one internal step of length h */
 static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *any_saturated, char *message)
 {
     const QuadParams *p = &v->p;
-    double speeds[4], wrench[4], y[QUAD_MAX_STATE];
+    double speeds[4], wrench[4], y[QUAD_MAX_STATE], u[8];
     int saturated;
-    if (in->mode == 0 || v->s.t < v->control_start_time - 1e-9 * p->h) {
+    if (in->mode == 0 || in->mode == 3 || v->s.t < v->control_start_time - 1e-9 * p->h) {
         /* open loop: the command depends on the inputs only, so once per advance() call */
         if (!v->has_open_loop) {
             double sat;
-            quad_clamp_rotor_speeds(p, in->omega, v->open_speeds, &sat);
+            if (in->mode == 3) quad_motor_speeds(p, in->motors, v->open_speeds, &sat);
+            else quad_clamp_rotor_speeds(p, in->omega, v->open_speeds, &sat);
             quad_rotor_wrench(p, v->open_speeds, in->efficiency, v->open_wrench);
             v->open_saturated = sat != 0.0;
             v->has_open_loop = 1;
@@ -306,23 +499,42 @@ static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *a
         saturated = v->s.held_saturated;
         quad_rotor_wrench(p, speeds, in->efficiency, wrench);
     }
+    if (lagged(p)) { /* the applied speeds follow the commanded ones (motors.lagged_speeds) */
+        double applied[4];
+        quad_lagged_speeds(p, v->s.omega_applied, speeds, h, applied);
+        memcpy(speeds, applied, sizeof speeds);
+        quad_rotor_wrench(p, speeds, in->efficiency, wrench);
+    }
     memcpy(v->s.omega_applied, speeds, sizeof speeds);
     memcpy(v->s.wrench, wrench, sizeof wrench);
+    /* the rhs input (Vehicle._rhs_input): the wrench, the air's velocity, the sum of the rotor speeds */
+    memcpy(u, wrench, sizeof wrench);
+    if (v->has_turbulence || v->air) { /* Vehicle._air_velocity: input wind plus this grid step's gust */
+        double wx = in->wind[0], wy = in->wind[1], wz = in->wind[2];
+        if (v->has_turbulence) {
+            turbulence_states_at(v, v->s.steps);
+            quad_gust(p, v->s.turbulence_z, wx, wy, v->s.gust);
+            wx = wx + v->s.gust[0]; wy = wy + v->s.gust[1]; wz = wz + v->s.gust[2];
+        }
+        v->s.wind[0] = wx; v->s.wind[1] = wy; v->s.wind[2] = wz;
+    }
+    memcpy(u + 4, v->s.wind, sizeof v->s.wind);
+    u[7] = 0.0 + speeds[0] + speeds[1] + speeds[2] + speeds[3];
     memcpy(y, v->s.state, sizeof y);
     switch (p->integrator) {
     case 1:
-        if (v->quaternion) quad_euler_quat(p, v->s.state, wrench, h, y); else quad_euler_el(p, v->s.state, wrench, h, y);
+        if (v->quaternion) quad_euler_quat(p, v->s.state, u, h, y); else quad_euler_el(p, v->s.state, u, h, y);
         break;
     case 2:
-        if (v->quaternion) quad_semi_implicit_quat(p, v->s.state, wrench, h, y);
-        else quad_semi_implicit_el(p, v->s.state, wrench, h, y);
+        if (v->quaternion) quad_semi_implicit_quat(p, v->s.state, u, h, y);
+        else quad_semi_implicit_el(p, v->s.state, u, h, y);
         break;
     case 3:
-        if (v->quaternion) quad_rk4_quat(p, v->s.state, wrench, h, y); else quad_rk4_el(p, v->s.state, wrench, h, y);
+        if (v->quaternion) quad_rk4_quat(p, v->s.state, u, h, y); else quad_rk4_el(p, v->s.state, u, h, y);
         break;
     default:
         if (h > 0.0) {
-            QuadResult r = rk45_advance(v, y, wrench, h, message);
+            QuadResult r = rk45_advance(v, y, u, h, message);
             if (r) return r;
         }
     }
@@ -357,10 +569,10 @@ static QuadResult advance(QuadVehicle *v, const QuadInputs *in, double duration,
     QuadResult r;
     v->has_open_loop = 0;
     while (end - v->s.t > slack) {
-        const int open_loop = in->mode == 0 || v->s.t < v->control_start_time - slack;
-        if (v->p.integrator == 4 && open_loop) {
+        const int open_loop = in->mode == 0 || in->mode == 3 || v->s.t < v->control_start_time - slack;
+        if (v->p.integrator == 4 && open_loop && !lagged(&v->p) && !v->has_turbulence) { /* gusts need the grid */
             /* open loop, RK45 takes its own steps (<= h) up to the end or the controller's start */
-            const double target = in->mode == 0 ? end : py_min(end, v->control_start_time);
+            const double target = in->mode == 0 || in->mode == 3 ? end : py_min(end, v->control_start_time);
             if ((r = substep(v, in, target - v->s.t, &saturated, message))) return r;
             v->s.t = target;
             v->s.steps = (long long)((v->s.t - v->start_time) / h + 1e-9);
@@ -390,12 +602,15 @@ QuadResult quad_vehicle_advance(QuadVehicle *v, const QuadInputs *in, double dur
     r = advance(v, in, duration, message);
     if (!r) r = check_state(v, v->s.state, message);
     if (r) v->s = before;
+    else sensors_sample(v, v->s.t, duration);
     return r;
 }
 
 void quad_vehicle_outputs(const QuadVehicle *v, double out[QUAD_N_OUTPUTS])
 {
     const QuadSnapshot *s = &v->s;
-    if (v->quaternion) quad_outputs_quat(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, out);
-    else quad_outputs_el(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, out);
+    const double air[6] = {s->wind[0], s->wind[1], s->wind[2], s->gust[0], s->gust[1], s->gust[2]};
+    if (v->quaternion)
+        quad_outputs_quat(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensor, air, out);
+    else quad_outputs_el(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensor, air, out);
 }

@@ -5,6 +5,7 @@
 
 #include <stddef.h>
 #include "quad_model.h"
+#include "pyrandom.h"
 
 #define QUAD_MAX_STATE 13
 #define QUAD_MESSAGE_SIZE 600
@@ -14,7 +15,17 @@ typedef enum { QUAD_OK = 0, QUAD_INPUT_ERROR, QUAD_PARAMETER_ERROR, QUAD_SINGULA
 typedef struct {
     int mode;
     double omega[4], eta_ref[3], thrust_ref, position_ref[3], efficiency[4];
+    double motors[4], wind[3];
 } QuadInputs;
+
+/* The noise stream of turbulence.noise_block: block n / BLOCK of Random((seed << 32) | block),
+ * read in order; `next` is the grid step whose five normals come next. */
+typedef struct {
+    QuadRandom random;
+    long long next;
+    int has_spare;
+    double spare;
+} QuadNoiseStream;
 
 /* Everything that determines the future (Vehicle.snapshot). */
 typedef struct {
@@ -27,6 +38,16 @@ typedef struct {
     double omega_applied[4], wrench[4];
     int has_held, held_saturated;
     double held_speeds[4];
+    /* air: the air's velocity of the last step and its gust; the Dryden filter states of grid step turbulence_n */
+    double wind[3], gust[3];
+    long long turbulence_n;
+    double turbulence_z[5];
+    QuadNoiseStream turbulence_noise;
+    /* sensors (SensorModel): the readings' noise state in model.SENSOR_STATE order, generator, last GPS fix */
+    double sensor[QUAD_N_SENSOR_STATE];
+    double gps_time;
+    int has_gps;
+    QuadRandom sensor_random;
 } QuadSnapshot;
 
 typedef struct {
@@ -34,6 +55,8 @@ typedef struct {
     double initial[12];
     double control_start_time, start_time;
     int quaternion, n;
+    int air, has_turbulence, turbulence_seed; /* Vehicle._air, Vehicle.turbulence is not None and its seed */
+    double turbulence_c[12];
     QuadSnapshot s;
     /* the open-loop command of the current advance() call */
     int has_open_loop, open_saturated;
