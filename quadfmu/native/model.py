@@ -109,7 +109,9 @@ class Traced:
             return variants[0][1], variants[0][2]
         texts, bodies, names, total = [], {}, [], 0
         for i, (concrete, text, n) in enumerate(variants):
-            name = f"{self.name}__v{i}"
+            name = self.name + "".join(f"__{k}{int(v)}" for k, v in concrete.items() if isinstance(k, str))
+            if any(not isinstance(k, str) for k in concrete):
+                name += f"__v{i}"
             body = text.replace(f"void {self.name}(", "void @(", 1)
             if body in bodies:
                 names.append((concrete, bodies[body]))

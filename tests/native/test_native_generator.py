@@ -19,8 +19,13 @@ def function_text(name: str) -> str:
     return traced.generate()[0]
 
 
+def vacuum_variant(text: str) -> str:
+    """The first variant of a function that has air variants: no drag, no ground effect."""
+    return text.split("\n}\n")[0]
+
+
 def test_common_subexpressions_are_computed_once():
-    rhs, rk4 = function_text("quad_rhs_el"), function_text("quad_rk4_el")
+    rhs, rk4 = vacuum_variant(function_text("quad_rhs_el")), vacuum_variant(function_text("quad_rk4_el"))
     # one rhs: sin and cos of phi, theta, psi once each; RK4: four stages, each its own angles
     assert len(re.findall(r"\bsin\(", rhs)) == 3 and len(re.findall(r"\bcos\(", rhs)) == 3
     assert len(re.findall(r"\bsin\(", rk4)) == 12
@@ -119,10 +124,10 @@ def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(monkeypa
 
     monkeypatch.setattr(Vehicle, "_wrench", branching)
     text = function_text("quad_rotor_wrench")
-    assert "static void quad_rotor_wrench__ground_contact0(" in text
-    assert "static void quad_rotor_wrench__ground_contact1(" in text
-    assert "if (p->ground_contact == 0) { quad_rotor_wrench__ground_contact0(p, omega, efficiency, wrench); return; }" \
-        in text
+    assert "static void quad_rotor_wrench__frame1__ground_contact0(" in text
+    assert "static void quad_rotor_wrench__frame2__ground_contact1(" in text
+    assert ("if (p->frame == 1 && p->ground_contact == 0) { quad_rotor_wrench__frame1__ground_contact0(p, omega, "
+            "efficiency, wrench); return; }") in text
     write_sources(tmp_path / "sources")
     compile_binary(tmp_path / "sources", tmp_path / "quad_native.so")
     assert (tmp_path / "quad_native.so").stat().st_size > 10000

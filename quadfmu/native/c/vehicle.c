@@ -186,7 +186,7 @@ static void turbulence_reset(QuadVehicle *v)
     v->s.turbulence_n = 0;
     v->s.turbulence_noise.next = -1;
     step_noise(&v->s.turbulence_noise, v->turbulence_seed, 0, noise);
-    quad_turbulence_stationary(&v->p, noise, v->s.turbulence_z);
+    quad_turbulence_stationary(&v->p, noise, v->s.turbulence);
 }
 
 /* Turbulence.states_at */
@@ -196,8 +196,8 @@ static void turbulence_states_at(QuadVehicle *v, long long n)
         double noise[5], z[5];
         v->s.turbulence_n += 1;
         step_noise(&v->s.turbulence_noise, v->turbulence_seed, v->s.turbulence_n, noise);
-        quad_turbulence_step(&v->p, v->s.turbulence_z, noise, v->turbulence_c, z);
-        memcpy(v->s.turbulence_z, z, sizeof z);
+        quad_turbulence_step(&v->p, v->s.turbulence, noise, v->turbulence_c, z);
+        memcpy(v->s.turbulence, z, sizeof z);
     }
 }
 
@@ -226,7 +226,7 @@ static void sensors_sample(QuadVehicle *v, double t, double dt)
     const QuadParams *c = &v->p;
     QuadSnapshot *s = &v->s;
     QuadRandom *r = &s->sensor_random;
-    double *x = s->sensor;
+    double *x = s->sensors;
     if (c->sensor_noise && dt > 0.0) {
         const double root = sqrt(dt);
         for (int i = 0; i < 3; ++i) x[GYRO_BIAS + i] = x[GYRO_BIAS + i] + quad_gauss(r, 0.0, c->gyro_bias_walk * root);
@@ -265,7 +265,7 @@ static void sensors_sample(QuadVehicle *v, double t, double dt)
 
 static void sensors_reset(QuadVehicle *v)
 {
-    memset(v->s.sensor, 0, sizeof v->s.sensor);
+    memset(v->s.sensors, 0, sizeof v->s.sensors);
     v->s.has_gps = 0;
     v->s.gps_time = -INFINITY;
     const long long seed = v->p.seed;
@@ -513,7 +513,7 @@ static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *a
         double wx = in->wind[0], wy = in->wind[1], wz = in->wind[2];
         if (v->has_turbulence) {
             turbulence_states_at(v, v->s.steps);
-            quad_gust(p, v->s.turbulence_z, wx, wy, v->s.gust);
+            quad_gust(p, v->s.turbulence, wx, wy, v->s.gust);
             wx = wx + v->s.gust[0]; wy = wy + v->s.gust[1]; wz = wz + v->s.gust[2];
         }
         v->s.wind[0] = wx; v->s.wind[1] = wy; v->s.wind[2] = wz;
@@ -611,6 +611,6 @@ void quad_vehicle_outputs(const QuadVehicle *v, double out[QUAD_N_OUTPUTS])
     const QuadSnapshot *s = &v->s;
     const double air[6] = {s->wind[0], s->wind[1], s->wind[2], s->gust[0], s->gust[1], s->gust[2]};
     if (v->quaternion)
-        quad_outputs_quat(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensor, air, out);
-    else quad_outputs_el(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensor, air, out);
+        quad_outputs_quat(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensors, air, out);
+    else quad_outputs_el(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensors, air, out);
 }

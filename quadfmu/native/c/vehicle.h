@@ -38,13 +38,13 @@ typedef struct {
     double omega_applied[4], wrench[4];
     int has_held, held_saturated;
     double held_speeds[4];
-    /* air: the air's velocity of the last step and its gust; the Dryden filter states of grid step turbulence_n */
+    /* air: the air's velocity of the last step and its gust; the Dryden filter states (turbulence) of grid step turbulence_n */
     double wind[3], gust[3];
     long long turbulence_n;
-    double turbulence_z[5];
+    double turbulence[5];
     QuadNoiseStream turbulence_noise;
     /* sensors (SensorModel): the readings' noise state in model.SENSOR_STATE order, generator, last GPS fix */
-    double sensor[QUAD_N_SENSOR_STATE];
+    double sensors[QUAD_N_SENSOR_STATE];
     double gps_time;
     int has_gps;
     QuadRandom sensor_random;
