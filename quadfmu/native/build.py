@@ -31,7 +31,8 @@ from .model import generate
 MODEL_IDENTIFIER = "quad_native"
 HAND_WRITTEN = Path(__file__).resolve().parent / "c"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "fmi2_quad.c")  # the SourceFiles, in compilation order
+# the SourceFiles, in compilation order
+C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "fmi2_quad.c")
 # C99 without GNU extensions and no contraction: no a*b+c becomes a fused multiply-add, so the C
 # rounds exactly as Python does. -fno-math-errno changes no result (libm still computes every
 # value; sqrt becomes the instruction), it only drops errno bookkeeping.

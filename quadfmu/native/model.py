@@ -29,7 +29,7 @@ from ..core.ground import rest_on_ground_el, rest_on_ground_quaternion
 from ..core.params import Params
 from ..core.position_hold import position_setpoints
 from ..core.rotors import clamp_rotor_speeds
-from ..core.sensors import SENSOR_OUTPUTS, SensorConfig, SensorModel
+from ..core.sensors import SensorConfig, SensorModel
 from ..core.states import el_to_quaternion_state, quaternion_to_el_state
 from ..fmu.variables import INITIAL_NAMES, QUAD_VARIABLES
 from .emit_c import Argument, c_function, c_prototype, literal

@@ -67,7 +67,7 @@ def test_plant_and_air_agree_with_quad_fmu(quad_fmu, native_fmu, case, formulati
 
 
 def test_noise_is_on_and_seeded(quad_fmu, native_fmu):
-    """The noisy case really is noisy, and another seed gives other readings (so the agreement above means something)."""
+    """The noisy case really is noisy, and another seed gives other readings (so agreeing means something)."""
     names = ["acc_x", "gyro_z", "baro_pressure", "gps_vn", "gust_x"]
     one, other, ideal = (fmpy.simulate_fmu(str(native_fmu), stop_time=1.0, output_interval=0.01, step_size=0.01,
                                            start_values=s, output=names)
