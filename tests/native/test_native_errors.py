@@ -10,6 +10,7 @@ The cases are quad.fmu's (tests/fmu/test_fmu_errors.py), so both FMUs face the s
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 
 import fmpy
 import pytest
@@ -19,6 +20,9 @@ from fmpy.fmi2 import FMU2Slave
 from fmuhost import FMI_DISCARD, FMI_ERROR, MESSAGES, core_run, core_vehicle, max_deviation
 
 from quadfmu.core import QuadError
+from quadfmu.core.sensors import SensorConfig
+
+SENSOR_NAMES = {f.name for f in fields(SensorConfig)}
 
 errors = borrow("test_fmu_errors")
 CASES = errors.CASES
@@ -119,7 +123,6 @@ def test_wrong_guid_or_interface_is_refused(native_fmu, native_dir):
 
 def _bad_setups():
     """One bad value at a time for every parameter and initial value the core validates."""
-    from dataclasses import fields
 
     from quadfmu.core import Params
 
@@ -130,7 +133,24 @@ def _bad_setups():
     cases += [{"formulation": 0}, {"formulation": 3}, {"integrator": 0}, {"integrator": 5}, {"Ixx": 0.02},
               {"Iyy": 0.02}, {"max_tilt": 1.6}, {"rtol": 1.0}, {"theta0": -math.pi / 2}, {"dpsi0": math.inf},
               {"control_start_time": math.nan}]
+    # plant mode and air rules, and the sensors' configuration (SensorConfig, checked first)
+    cases += [{"frame": 0}, {"frame": 3}, {"spin_direction": 0}, {"spin_direction": 2}, {"turbulence_seed": -1},
+              {"motor_min": 0.99, "motor_max": 0.5}, {"motor_max": 1.5}, {"motor_expo": 1.5}, {"rotor_radius": 0.1},
+              {"home_lat": 95.0}, {"home_lon": -200.0}, {"gps_rate": 0.0}, {"gps_rate": 0.0, "m": 0.0}]
+    for f in fields(SensorConfig):
+        if f.type in ("float", float):
+            cases += [{f.name: v} for v in (math.nan, -1.0)]
     return cases
+
+
+def core_refusal(start: dict) -> str | None:
+    """The core's reason for refusing this setup, as quad.fmu builds it (SensorConfig first), or None."""
+    try:
+        SensorConfig(**{k: v for k, v in start.items() if k in SENSOR_NAMES})
+        core_vehicle(start)
+    except QuadError as error:
+        return str(error)
+    return None
 
 
 def test_every_setup_the_core_refuses_the_native_fmu_refuses_in_the_same_words(native):
@@ -138,11 +158,7 @@ def test_every_setup_the_core_refuses_the_native_fmu_refuses_in_the_same_words(n
     merge that adds a parameter rule to the core, this names the case the C lacks."""
     refused = 0
     for start in _bad_setups():
-        try:
-            core_vehicle(start)
-            expected = None
-        except QuadError as error:
-            expected = str(error)
+        expected = core_refusal(start)
         native.reset()
         mark = len(MESSAGES)
         if expected is None:

@@ -24,13 +24,26 @@ static QuadResult fail(char *message, QuadResult code, const char *format, ...)
 
 void quad_repr(double x, char *text, size_t size)
 {
+    /* Python's repr: the shortest digits that round-trip, positional for exponents -4..15,
+     * else d.ddde+XX (at least two exponent digits) */
+    char digits[40];
+    int precision = 0, exponent;
     if (isnan(x)) { snprintf(text, size, "nan"); return; }
     if (isinf(x)) { snprintf(text, size, x > 0 ? "inf" : "-inf"); return; }
-    for (int digits = 1; digits <= 17; ++digits) {
-        snprintf(text, size, "%.*g", digits, x);
-        if (strtod(text, NULL) == x) break;
+    for (precision = 0; precision <= 16; ++precision) {
+        snprintf(digits, sizeof digits, "%.*e", precision, x);
+        if (strtod(digits, NULL) == x) break;
     }
-    if (!strpbrk(text, ".e")) strncat(text, ".0", size - strlen(text) - 1);
+    exponent = atoi(strchr(digits, 'e') + 1);
+    if (exponent < -4 || exponent >= 16) {
+        char *e = strchr(digits, 'e');
+        *e = '\0';
+        snprintf(text, size, "%se%c%02d", digits, exponent < 0 ? '-' : '+', abs(exponent));
+        return;
+    }
+    const int decimals = precision - exponent > 0 ? precision - exponent : 0;
+    snprintf(text, size, "%.*f", decimals, x);
+    if (!strchr(text, '.')) strncat(text, ".0", size - strlen(text) - 1);
 }
 
 static double py_min(double a, double b) { return b < a ? b : a; }
@@ -317,21 +330,28 @@ QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double i
     return QUAD_OK;
 }
 
+static QuadResult fixed_error(char *message, const char *name, int value, int boolean)
+{
+    if (boolean) return fail(message, QUAD_INPUT_ERROR, "input %s=%s: is fixed after initialisation", name,
+                             value ? "True" : "False");
+    return fail(message, QUAD_INPUT_ERROR, "input %s=%d: is fixed after initialisation", name, value);
+}
+
 QuadResult quad_vehicle_set_params(QuadVehicle *v, const QuadParams *p, char *message)
 {
     QuadResult r = quad_validate_params(p, message);
     if (r) return r;
     if (p->formulation != v->p.formulation)
-        return input_error(message, "formulation", p->formulation, "is fixed after initialisation");
+        return fixed_error(message, "formulation", p->formulation, 0);
     if (p->integrator != v->p.integrator)
-        return input_error(message, "integrator", p->integrator, "is fixed after initialisation");
+        return fixed_error(message, "integrator", p->integrator, 0);
     if (p->h != v->p.h) return input_error(message, "h", p->h, "is fixed after initialisation");
     if (p->rtol != v->p.rtol) return input_error(message, "rtol", p->rtol, "is fixed after initialisation");
     if (p->ground_contact != v->p.ground_contact)
-        return input_error(message, "ground_contact", p->ground_contact, "is fixed after initialisation");
-    if (p->frame != v->p.frame) return input_error(message, "frame", p->frame, "is fixed after initialisation");
+        return fixed_error(message, "ground_contact", p->ground_contact, 1);
+    if (p->frame != v->p.frame) return fixed_error(message, "frame", p->frame, 0);
     if (p->spin_direction != v->p.spin_direction)
-        return input_error(message, "spin_direction", p->spin_direction, "is fixed after initialisation");
+        return fixed_error(message, "spin_direction", p->spin_direction, 0);
     const QuadParams before = v->p;
     v->p = *p;
     quad_keep_sensor_config(&before, &v->p); /* the sensors' configuration is the one they started with */
