@@ -54,8 +54,9 @@ def _operand(sym: Sym, names: dict[int, str] | None = None) -> str:
     return names[sym.id] if names else f"t{sym.id}"
 
 
-def _expression(sym: Sym, names: dict[int, str]) -> str:
-    a = [_operand(x, names) for x in sym.args]
+def _expression(sym: Sym, operand) -> str:
+    """The C of one node, its arguments written by `operand`."""
+    a = [operand(x) for x in sym.args]
     if sym.op in _INFIX:
         return f"{a[0]} {_INFIX[sym.op]} {a[1]}"
     if sym.op == "neg":
@@ -71,16 +72,7 @@ def inline(sym: Sym) -> str:
     """One C expression for a value (no temporaries): the text a dispatcher tests."""
     if sym.op in ("const", "var"):
         return _operand(sym)
-    a = [inline(x) for x in sym.args]
-    if sym.op in _INFIX:
-        return f"({a[0]} {_INFIX[sym.op]} {a[1]})"
-    if sym.op == "neg":
-        return f"(-{a[0]})"
-    if sym.op == "call":
-        return f"{sym.value}({', '.join(a)})"
-    if sym.op == "where":
-        return f"({a[0]} ? {a[1]} : {a[2]})"
-    raise ValueError(f"no C for node {sym.op}")
+    return f"({_expression(sym, inline)})"
 
 
 def reachable(results: list[Sym]) -> list[Sym]:
@@ -114,7 +106,7 @@ def c_function(name: str, doc: str, arguments: list[Argument], results: list[Arg
     names = {s.id: f"t{i}" for i, s in enumerate(nodes)}
     for s in nodes:
         ctype = "int" if s.kind == TRUTH else "double"
-        lines.append(f"    const {ctype} {names[s.id]} = {_expression(s, names)};")
+        lines.append(f"    const {ctype} {names[s.id]} = {_expression(s, lambda x: _operand(x, names))};")
     k = 0
     for r in results:
         for i in range(r.size):
