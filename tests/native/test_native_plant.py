@@ -114,3 +114,22 @@ def test_rollback_of_noise_and_turbulence_is_bit_exact(native, quad_fmu):
         assert not differ and gps <= 1e-12
     finally:
         python.free()
+
+
+def test_turbulence_and_lag_switched_on_mid_run_agree(native, quad_fmu):
+    """Tunable air and motor parameters changed between steps: turbulence that starts mid-run
+    (its stream from the current grid step on), drag and a motor lag."""
+    start = {**NOISY, "mode": 2, "z_ref": 1.0, "wind_x": 2.0}
+    schedule = [(0.3, {"turbulence_intensity": 1.2, "turbulence_intensity_z": 0.5, "rotor_drag": 8e-5}),
+                (0.6, {"motor_tau_up": 0.02, "motor_tau_down": 0.01, "turbulence_intensity": 0.0})]
+    python = Quad(quad_fmu, name="python_reference")
+    try:
+        runs = []
+        for fmu in (python, native):
+            fmu.start(**start)
+            runs.append(fmu.run(1.0, 0.01, schedule=schedule))
+        gps, differ = compare(*runs, list(runs[0]))
+        assert np.ptp(runs[0]["gust_x"]) > 0.0
+        assert not differ and gps <= 1e-12
+    finally:
+        python.free()
