@@ -61,9 +61,14 @@ def test_every_scenario_agrees(quad_fmu, native_fmu, name):
     assert native.check.passed, str(native.check)
 
 
+# mode 3: motor commands through a thrust curve and a motor lag, one command above 1 (saturated), X frame
+MOTORS = {"motor1": 0.56, "motor2": 0.555, "motor3": 1.02, "motor4": 0.56, "motor_min": 0.1, "motor_max": 0.95,
+          "motor_expo": 0.65, "motor_tau_up": 0.03, "motor_tau_down": 0.015, "frame": 2}
+
+
 def matrix_case(mode, formulation, integrator, dt):
-    start = {**START, **(OPEN_LOOP if mode == 0 else {}), "mode": mode, "formulation": formulation,
-             "integrator": integrator}
+    start = {**START, **(OPEN_LOOP if mode == 0 else MOTORS if mode == 3 else {}), "mode": mode,
+             "formulation": formulation, "integrator": integrator}
     if integrator == 4:
         start.update(h=0.01, rtol=1e-8)  # RK45 chooses steps below h, on its own grid
     return start
@@ -100,7 +105,8 @@ def test_matrix_agrees_over_10_s(quad_fmu, native_fmu, mode, formulation, integr
     assert worst <= TOLERANCE
 
 
-@pytest.mark.parametrize("mode,formulation,integrator", [(0, 1, 1), (1, 1, 3), (2, 2, 4), (1, 2, 2), (2, 1, 4)])
+@pytest.mark.parametrize("mode,formulation,integrator", [(0, 1, 1), (1, 1, 3), (2, 2, 4), (1, 2, 2), (2, 1, 4),
+                                                          (3, 2, 1), (3, 2, 4)])
 def test_matrix_corners_agree_over_2_s(quad_fmu, native_fmu, mode, formulation, integrator):
     python, native, names = run_both(quad_fmu, native_fmu, matrix_case(mode, formulation, integrator, 0.004),
                                      0.004, 2.0)
