@@ -166,30 +166,31 @@ static int air_enabled(const QuadParams *p)
            p->rotor_radius > 0.0;
 }
 
-/* turbulence.step_noise(seed, n), for the n the stream is at (else it is repositioned) */
+/* the next standard normal of noise_block's Box-Muller pairs: radius first, then angle */
+static double next_normal(QuadNoiseStream *stream)
+{
+    if (stream->has_spare) {
+        stream->has_spare = 0;
+        return stream->spare;
+    }
+    const double radius = sqrt(-2.0 * log(1.0 - quad_random(&stream->random)));
+    const double angle = 2.0 * QUAD_PI * quad_random(&stream->random);
+    stream->spare = radius * sin(angle);
+    stream->has_spare = 1;
+    return radius * cos(angle);
+}
+
+/* turbulence.step_noise(seed, n): the stream is read in order; asked for another step, it is
+ * repositioned (reseeded for n's block and read up to n's row) */
 static void step_noise(QuadNoiseStream *stream, int seed, long long n, double noise[5])
 {
     const long long row = n % QUAD_TURBULENCE_BLOCK;
     if (n != stream->next || row == 0) {
         quad_random_seed(&stream->random, ((uint64_t)seed << 32) | (uint64_t)(n / QUAD_TURBULENCE_BLOCK));
         stream->has_spare = 0;
-        for (long long i = 0; i < row * QUAD_TURBULENCE_NOISE_PER_STEP; ++i) {
-            if (stream->has_spare) stream->has_spare = 0;
-            else { quad_random(&stream->random); quad_random(&stream->random); stream->has_spare = 1; }
-        }
+        for (long long i = 0; i < row * QUAD_TURBULENCE_NOISE_PER_STEP; ++i) next_normal(stream);
     }
-    for (int i = 0; i < QUAD_TURBULENCE_NOISE_PER_STEP; ++i) {
-        if (stream->has_spare) {
-            noise[i] = stream->spare;
-            stream->has_spare = 0;
-        } else { /* noise_block's Box-Muller: radius first, then angle */
-            const double radius = sqrt(-2.0 * log(1.0 - quad_random(&stream->random)));
-            const double angle = 2.0 * QUAD_PI * quad_random(&stream->random);
-            noise[i] = radius * cos(angle);
-            stream->spare = radius * sin(angle);
-            stream->has_spare = 1;
-        }
-    }
+    for (int i = 0; i < QUAD_TURBULENCE_NOISE_PER_STEP; ++i) noise[i] = next_normal(stream);
     stream->next = n + 1;
 }
 
