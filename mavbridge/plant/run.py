@@ -11,6 +11,7 @@ import tempfile
 import threading
 from pathlib import Path
 
+from ..air import air_start_values
 from .launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4
 from .lockstep import Plant, PlantOptions
 
@@ -22,7 +23,8 @@ def plant_options(args: argparse.Namespace) -> PlantOptions:
     return PlantOptions(autopilot=args.autopilot, fmu=args.fmu, vehicle=args.vehicle, frame=args.frame,
                         instances=args.instances, first_instance=args.first_instance, speed=args.speed,
                         rate=args.rate, home=tuple(args.home) if args.home else None,
-                        sensor_noise=args.sensor_noise, seed=args.seed, duration=args.duration)
+                        sensor_noise=args.sensor_noise, seed=args.seed, duration=args.duration,
+                        parameters=air_start_values(args.wind, args.turbulence))
 
 
 def launch(plant: Plant, args: argparse.Namespace, workdir: Path) -> list[subprocess.Popen]:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from mavbridge.air import air_start_values, parse_turbulence, parse_wind
 from mavbridge.plant.launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4
 from mavbridge.plant.lockstep import Plant, PlantOptions
 
@@ -122,8 +123,9 @@ class Flight:
     def __init__(self, args, autopilot: str) -> None:
         self.args = args
         self.tmp = Path(tempfile.mkdtemp(prefix=f"{autopilot}_"))
+        air = air_start_values(args.wind, args.turbulence)
         self.plant = Plant(PlantOptions(autopilot=autopilot, fmu=args.fmu, vehicle=args.vehicle, frame=args.frame,
-                                        speed=args.speed, sensor_noise=args.noise))
+                                        speed=args.speed, sensor_noise=args.noise, parameters=air))
         self.vehicle = self.plant.vehicles[0]
         self.thread = threading.Thread(target=self.plant.run, daemon=True)
         self.proc: subprocess.Popen | None = None
@@ -437,9 +439,21 @@ def _guided(f: Flight, g: Gcs) -> dict:
     g.set_mode(AP_LAND)
     f.wait("landed", f.on_ground, 40)
     out["landing_point"] = f.north_east_up()
-    f.wait("disarmed", lambda: not g.armed(), 30)
+    out["auto_disarm"] = _disarm_after_landing(f, g)
     out["max_up"] = max(p[3] for p in f.track)
     return out
+
+
+def _disarm_after_landing(f: Flight, g: Gcs) -> bool:
+    """Wait for the autopilot's land detector to disarm; after 15 s of simulated time, disarm by
+    command (in gusty wind ArduCopter's detector can keep waiting). True if it disarmed by itself."""
+    try:
+        f.wait("disarmed", lambda: not g.armed(), 15)
+        return True
+    except FlightError:
+        g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+        f.wait("disarmed by command", lambda: not g.armed(), 10)
+        return False
 
 
 def _stabilize(f: Flight, g: Gcs, rc) -> dict:
@@ -538,6 +552,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mavproxy", action="store_true")
     p.add_argument("--stall", action="store_true")
     p.add_argument("--stabilize", action="store_true")
+    p.add_argument("--wind", type=parse_wind, help="N,E,D m/s (mavbridge --wind)")
+    p.add_argument("--turbulence", type=parse_turbulence, help="SIGMA[,SIGMA_Z] m/s (mavbridge --turbulence)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="hover: which autopilot")
     p.add_argument("--hover", type=float, default=60.0, help="hover: seconds of simulation time")
     args = p.parse_args(argv)

@@ -85,11 +85,13 @@ def _guided_flight(r: dict) -> None:
     assert abs(north - 10.0) < 1.0 and abs(east) < 1.0 and up == 0.0
     assert 4.5 < r["max_up"] < 6.0
     assert "Disarming motors" in r["texts"]
+    assert r["landing_point"][2] == 0.0
 
 
 def test_arducopter_flies_the_x_frame_in_guided_through_mavproxy(fly):
     r = fly("ardupilot", "--frame", "2", "--mavproxy")
     _guided_flight(r)
+    assert r["auto_disarm"]
     v = _clean(r["stats"])
     assert v["frame"] == 2 and v["resends"] == 0
 
@@ -97,6 +99,7 @@ def test_arducopter_flies_the_x_frame_in_guided_through_mavproxy(fly):
 def test_arducopter_flies_the_papers_plus_frame_in_guided_with_stock_copter_parm(fly):
     r = fly("ardupilot")
     _guided_flight(r)
+    assert r["auto_disarm"]
     v = _clean(r["stats"])
     assert v["vehicle"] == "paper" and v["frame"] == 1
 
@@ -107,4 +110,22 @@ def test_arducopter_flies_stabilize_on_rc_sticks_over_udp_5501(fly):
     assert r["max_up"] > 3.0  # the throttle stick lifted it
     assert r["tilt_during_climb_deg"] < 5.0  # centred sticks: STABILIZE keeps it level
     assert r["landing_point"][2] == 0.0
+    _clean(r["stats"])
+
+
+# 5 m/s from the west (the air moves east) with moderate turbulence (MIL-F-8785C: sigma about 1.5 m/s
+# near the ground for a 15 m/s wind at 6 m), drag on: the missions still fly.
+WIND = ("--wind", "0,5,0", "--turbulence", "1.5")
+
+
+def test_px4_flies_the_papers_quad_mission_in_wind_and_turbulence(fly):
+    r = fly("px4-mission", "--vehicle", "paper", *WIND)
+    assert r["hold_error"] < 0.5
+    _mission_landed_10m_north_facing_east(r)
+    _clean(r["stats"])
+
+
+def test_arducopter_flies_its_guided_mission_in_wind_and_turbulence(fly):
+    r = fly("ardupilot", *WIND)
+    _guided_flight(r)  # ArduCopter's land detector may wait in gusts: disarmed by command then
     _clean(r["stats"])
