@@ -167,7 +167,9 @@ def make_parser() -> argparse.ArgumentParser:
                             "ArduPilot (the ones their stock parameters fly)")
     plant.add_argument("--frame", type=_frame, help="plus or x (default: the vehicle's)")
     plant.add_argument("--rate", type=_rate, help="physics rate in Hz (default: PX4 250, ArduPilot 1200)")
-    plant.add_argument("--sensor-noise", action="store_true", help="noisy sensors with bias random walk")
+    plant.add_argument("--sensor-noise", action=argparse.BooleanOptionalAction,
+                       help="sensor noise with bias random walk (default: on for PX4, whose validators fail "
+                            "readings that never change; off for ArduPilot, which makes its own sensors)")
     plant.add_argument("--seed", type=_int_in(0, 2**31 - 1, "seed"), default=0, help="sensor-noise seed")
     plant.add_argument("--launch", type=_existing, metavar="PATH",
                        help="also start the autopilot: PX4's SITL folder (bin/px4, etc/) or the arducopter binary")
@@ -202,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         from .plant.run import run_plant
 
         return run_plant(args)
-    used = [n for n in _PLANT_ONLY if getattr(args, n) is not None] + (["sensor_noise"] if args.sensor_noise else [])
+    used = [n for n in (*_PLANT_ONLY, "sensor_noise") if getattr(args, n) is not None]
     if used:
         parser.error(f"--{used[0].replace('_', '-')} needs --autopilot px4 or ardupilot")
     if args.sysid is None:

@@ -51,7 +51,7 @@ class PlantOptions:
     speed: float = 1.0
     rate: float | None = None  # Hz; None: the profile's (PX4 250, ArduPilot from its frame_rate)
     home: tuple | None = None  # (lat, lon, alt); None: the autopilot's default home
-    sensor_noise: bool = False
+    sensor_noise: bool | None = None  # None: the autopilot's default (PX4 noisy, ArduPilot ideal)
     seed: int = 0
     duration: float | None = None  # s of simulation time per vehicle, then stop
     port: int | None = None  # the first instance's port; None: the autopilot's (4560 + N, 9002 + 10 N)
@@ -81,7 +81,8 @@ class PlantVehicle:
         self.step_size = 1.0 / self.rate
         values.update(profile.fmu_values(self.frame))
         values.update({"home_lat": home[0], "home_lon": home[1], "home_alt": home[2], **earth_field_at(home),
-                       "sensor_noise": options.sensor_noise, "seed": options.seed + instance,
+                       "sensor_noise": profile.sensor_noise if options.sensor_noise is None else options.sensor_noise,
+                       "seed": options.seed + instance,
                        "formulation": 2,  # quaternion: no attitude an autopilot can fly into is singular
                        "h": self.step_size})  # one integration step per physics step, as Gazebo runs PX4's iris
         values.update(options.parameters)

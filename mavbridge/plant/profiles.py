@@ -33,6 +33,7 @@ class Profile:
     motor_map: dict = field(default_factory=dict)  # frame -> FMU rotor of each autopilot output
     spin: dict = field(default_factory=dict)  # frame -> the FMU's spin_direction
     curve: dict = field(default_factory=dict)  # FMU motor curve parameters (quadfmu/core/motors.py)
+    sensor_noise: bool = False  # the default: PX4 needs noise, ArduPilot makes its own sensors
 
     def port(self, instance: int) -> int:
         return self.port_base + self.port_step * instance
@@ -47,6 +48,9 @@ PX4 = Profile(
     motor_map={X: (4, 2, 1, 3), PLUS: (1, 2, 3, 4)}, spin={X: 1, PLUS: 1},
     # PX4 sends thrust setpoints in [0, 1] that assume thrust linear in the command (THR_MDL_FAC 0).
     curve={"motor_min": 0.0, "motor_max": 1.0, "motor_expo": 0.0},
+    # PX4's sensor validators call a reading that has not changed for 100 samples stale and fail
+    # it over: ideal sensors on a vehicle at rest or in a perfect hover trip that.
+    sensor_noise=True,
 )
 ARDUPILOT = Profile(
     name="ardupilot", default_vehicle="paper", default_frame=PLUS, rate=1200.0, port_base=9002, port_step=10,

@@ -12,7 +12,8 @@ core; the MAVLink side converts to FRD/NED):
 With sensor_noise on, each reading gets white noise and the IMU a bias that random-walks
 (the usual continuous-time model: noise density / sqrt(dt) per sample, bias walk * sqrt(dt)
 per step), from a seeded generator: the same seed gives the same readings.
-Default noise figures: PX4's Gazebo IMU model (ADIS16448 densities), an MS5611-class barometer,
+Default noise figures: the ADIS16448 IMU as identified for the EuRoC MAV data set (Burri et al.
+2016, its sensor.yaml, the usual Kalibr/VIO figures of a MEMS IMU), an MS5611-class barometer,
 an HMC5883-class magnetometer and a consumer GPS receiver (SensorConfig).
 """
 
@@ -47,16 +48,18 @@ class SensorConfig:
     sensor_noise: bool = False
     seed: int = 0
     gps_rate: float = 10.0  # Hz
-    # PX4's Gazebo IMU plugin (ADIS16448) densities.
-    gyro_noise: float = 3.394e-4  # rad/s/sqrt(Hz)
-    gyro_bias_walk: float = 3.8785e-5  # rad/s2/sqrt(Hz)
-    accel_noise: float = 4.0e-3  # m/s2/sqrt(Hz)
-    accel_bias_walk: float = 6.0e-3  # m/s3/sqrt(Hz)
+    # The EuRoC data set's ADIS16448 (imu0/sensor.yaml); PX4's Gazebo model uses about twice these.
+    gyro_noise: float = 1.6968e-4  # rad/s/sqrt(Hz)
+    gyro_bias_walk: float = 1.9393e-5  # rad/s2/sqrt(Hz)
+    accel_noise: float = 2.0e-3  # m/s2/sqrt(Hz)
+    accel_bias_walk: float = 3.0e-3  # m/s3/sqrt(Hz)
     baro_noise: float = 1.2  # Pa per sample (about 10 cm; an MS5611 at its high-resolution setting)
     mag_noise: float = 2.0e-7  # T per sample (2 mGauss; an HMC5883-class magnetometer)
-    gps_noise_h: float = 0.3  # m per fix, north and east
-    gps_noise_v: float = 0.5  # m per fix, up
-    gps_vel_noise: float = 0.05  # m/s per fix, each axis
+    # GPS: the fix-to-fix jitter of a receiver with a good sky view; its slow wander of a metre or
+    # so (multipath, atmosphere) is not modelled, nor does white noise of that size look like it.
+    gps_noise_h: float = 0.05  # m per fix, north and east
+    gps_noise_v: float = 0.1  # m per fix, up
+    gps_vel_noise: float = 0.02  # m/s per fix, each axis
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -123,7 +123,8 @@ class Flight:
     def __init__(self, args, autopilot: str) -> None:
         self.args = args
         self.tmp = Path(tempfile.mkdtemp(prefix=f"{autopilot}_"))
-        air = air_start_values(args.wind, args.turbulence)
+        air = {**air_start_values(args.wind, args.turbulence),
+               **{k: float(v) for k, v in (item.split("=", 1) for item in args.param)}}
         self.plant = Plant(PlantOptions(autopilot=autopilot, fmu=args.fmu, vehicle=args.vehicle, frame=args.frame,
                                         speed=args.speed, sensor_noise=args.noise, parameters=air))
         self.vehicle = self.plant.vehicles[0]
@@ -250,7 +251,9 @@ def px4_mission(args) -> dict:
         g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)
         f.wait("at 2.5 m", lambda: f.north_east_up()[2] > 2.3, 30)
         f.wait("takeoff over", lambda: g.heartbeat().custom_mode == (PX4_AUTO << 16 | PX4_LOITER << 24), 30)
+        hold_start = f.t
         result["hold_error"] = f.hold(10.0, lambda: abs(f.north_east_up()[2] - 2.5))
+        result["hold_track"] = [p[3] for p in f.track if p[0] >= hold_start][::5]
         if args.stall:
             result["stall"] = stall_autopilot(f)
         # The mission: a waypoint 10 m north facing east, then land there.
@@ -276,6 +279,8 @@ def px4_mission(args) -> dict:
         f.wait("disarmed", lambda: not g.armed(), 30)
         result["max_up"] = max(p[3] for p in f.track)
         result["texts"] = g.texts[-30:]
+        if args.logs:
+            result["logs"] = f.log_tail()
         result["ok"] = True
     except Exception as error:  # noqa: BLE001 - reported to the test with the logs
         result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(),
@@ -548,10 +553,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--vehicle")
     p.add_argument("--frame", type=int)
     p.add_argument("--speed", type=float, default=0.0)
-    p.add_argument("--noise", action="store_true")
+    p.add_argument("--noise", action=argparse.BooleanOptionalAction, help="default: the autopilot's")
     p.add_argument("--mavproxy", action="store_true")
     p.add_argument("--stall", action="store_true")
     p.add_argument("--stabilize", action="store_true")
+    p.add_argument("--logs", action="store_true", help="keep the autopilot's log in the result")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="an FMU start value")
     p.add_argument("--wind", type=parse_wind, help="N,E,D m/s (mavbridge --wind)")
     p.add_argument("--turbulence", type=parse_turbulence, help="SIGMA[,SIGMA_Z] m/s (mavbridge --turbulence)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="hover: which autopilot")
