@@ -55,7 +55,8 @@ def test_px4_flies_the_iris_through_a_mission_and_lockstep_waits_for_either_side
     assert r["armed_at"] < 30.0
     assert r["hold_error"] < 0.3  # held 2.5 m +- 0.3 m for 10 s, true altitude
     _mission_landed_10m_north_facing_east(r)
-    assert "Disarmed by landing\t" in r["texts"] or any("Disarmed" in t for t in r["texts"])
+    # Disarmed: the flight waited for the HEARTBEAT's armed bit to clear (STATUSTEXTs over UDP may drop).
+    assert r["events"][-1][1] == "disarmed"
     stall = r["stall"]
     # PX4 stopped for 3 s: the plant stepped at most the one step already under way, and said it waited.
     assert stall["sim_during"] - stall["sim_before"] <= 0.0041, stall
@@ -84,7 +85,7 @@ def _guided_flight(r: dict) -> None:
     north, east, up = r["landing_point"]
     assert abs(north - 10.0) < 1.0 and abs(east) < 1.0 and up == 0.0
     assert 4.5 < r["max_up"] < 6.0
-    assert "Disarming motors" in r["texts"]
+    assert r["events"][-1][1].startswith("disarmed")
     assert r["landing_point"][2] == 0.0
 
 
