@@ -5,9 +5,11 @@
 For each autopilot, in a private network and mount namespace (needs root for `unshare`):
 1. --speed 0: take off, then hover `--hover` s of simulation time; simulated seconds per wall
    second during the hover (goals: PX4 at 250 Hz >= 5x, ArduCopter at 1200 Hz >= 3x).
-2. --speed 1: the same hover for `--paced` s; the plant's CPU time (its own thread) as a share of
-   one core (goal <= 25 %), and the wall time it spends stepping the FMU ("busy").
-The flights are tests/plant/sitl_flight.py's `hover` scenario; the binaries are shared/sitl's.
+2. --speed 1: the same hover for `--paced` s; the plant's CPU time as a share of one core
+   (goal <= 25 %).
+The plant runs as users run it, `mavbridge --autopilot ...` in its own process; simulated time is
+read from the autopilot's telemetry (time_boot_ms), the plant's CPU from /proc. The flights are
+tests/plant/sitl_flight.py's `hover-process` scenario; the binaries are shared/sitl's.
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ GOALS = {"px4": 5.0, "ardupilot": 3.0}
 
 def hover(fmu: Path, autopilot: str, speed: float, seconds: float) -> dict:
     env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
-    cmd = ["unshare", "-n", "-m", sys.executable, str(FLIGHT), "hover", "--autopilot", autopilot, "--fmu", str(fmu),
+    cmd = ["unshare", "-n", "-m", sys.executable, str(FLIGHT), "hover-process", "--autopilot", autopilot, "--fmu",
+           str(fmu),
            "--speed", str(speed), "--hover", str(seconds)]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
@@ -62,16 +65,16 @@ def main() -> int:
                 "real_time_factor_speed0": fast["real_time_factor"], "goal": GOALS[autopilot],
                 "plant_cpu_per_sim_second": fast["plant_cpu_share"] / fast["real_time_factor"],
                 "plant_cpu_share_speed1": paced["plant_cpu_share"],
-                "plant_busy_share_speed1": paced["plant_busy_share"],
                 "real_time_factor_speed1": paced["real_time_factor"],
                 "hover_error_m": max(fast["hover_error"], paced["hover_error"]),
             }
+    print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores: above 2, other work shares the machine)")
     print(f"{'autopilot':<10} {'physics':>8} {'speed 0: sim s / wall s':>24} {'goal':>6} "
-          f"{'speed 1: plant CPU':>19} {'busy':>6} {'rtf':>6} {'hover err':>10}")
+          f"{'speed 1: plant CPU':>19} {'rtf':>6} {'hover err':>10}")
     for name, f in figures.items():
         print(f"{name:<10} {f['rate_hz']:>6} Hz {f['real_time_factor_speed0']:>23.2f}x {f['goal']:>5.0f}x "
-              f"{100 * f['plant_cpu_share_speed1']:>18.1f}% {100 * f['plant_busy_share_speed1']:>5.1f}% "
-              f"{f['real_time_factor_speed1']:>6.3f} {f['hover_error_m']:>9.2f}m")
+              f"{100 * f['plant_cpu_share_speed1']:>18.1f}% {f['real_time_factor_speed1']:>6.3f} "
+              f"{f['hover_error_m']:>9.2f}m")
     print("plant CPU per simulated second at speed 0: "
           + ", ".join(f"{n} {1e3 * f['plant_cpu_per_sim_second']:.0f} ms" for n, f in figures.items()))
     if args.json:

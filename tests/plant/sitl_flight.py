@@ -543,7 +543,108 @@ def hover(args) -> dict:
     return result
 
 
-SCENARIOS = {"px4-mission": px4_mission, "ardupilot": ardupilot_flight, "hover": hover}
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (Linux /proc), whatever its threads."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _until(what: str, condition, wall_timeout: float, procs) -> None:
+    deadline = time.monotonic() + wall_timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise FlightError(f"{what}: not within {wall_timeout} s")
+        for proc in procs:
+            if proc.poll() is not None:
+                raise FlightError(f"{what}: {proc.args[0]} exited with {proc.returncode}")
+        time.sleep(0.02)
+
+
+def hover_process(args) -> dict:
+    """As `hover`, but with the plant as users run it: `mavbridge --autopilot ...` in its own process.
+    Simulated time is the autopilot's (time_boot_ms of its telemetry); the plant's CPU is its process's."""
+    tmp = Path(tempfile.mkdtemp(prefix="hover_"))
+    result: dict = {}
+    procs: list[subprocess.Popen] = []
+    g = None
+    try:
+        plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", args.autopilot, "--fmu", args.fmu,
+                                  "--speed", str(args.speed), "-q"], stdout=open(tmp / "plant.log", "w"),  # noqa: SIM115
+                                 stderr=subprocess.STDOUT)
+        procs.append(plant)
+        height = 2.5 if args.autopilot == "px4" else 5.0
+        if args.autopilot == "px4":
+            procs.append(start_px4(PX4_DIR, 0, tmp))
+            g = Gcs("udpin:127.0.0.1:14550")
+        else:
+            defaults = default_ardupilot_defaults(ARDUCOPTER, 1)
+            procs.append(start_ardupilot(ARDUCOPTER, 0, tmp, defaults, speedup=100 if args.speed == 0 else args.speed))
+            time.sleep(0.5)
+            g = Gcs("tcp:127.0.0.1:5760")
+        _until("heartbeat", lambda: g.heartbeat() is not None, 60, procs)
+        if args.autopilot == "ardupilot":  # its telemetry streams start when a ground station asks for them
+            g.conn.mav.request_data_stream_send(g.target, 1, mavutil.mavlink.MAV_DATA_STREAM_ALL, 10, 1)
+        next_try = 0.0
+
+        def asked(ok, ask) -> bool:
+            nonlocal next_try
+            if not ok() and time.monotonic() > next_try:
+                ask()
+                next_try = time.monotonic() + 1.0
+            return ok()
+
+        if args.autopilot == "ardupilot":  # a mode asked for before start-up settles (~5 s) is replaced
+            _until("settled", lambda: "GLOBAL_POSITION_INT" in g.latest
+                   and g.latest["GLOBAL_POSITION_INT"].time_boot_ms > 6000, 120, procs)
+            _until("GUIDED", lambda: asked(lambda: g.heartbeat().custom_mode == AP_GUIDED,
+                                           lambda: g.set_mode(AP_GUIDED)), 120, procs)
+        _until("armed", lambda: asked(g.armed, lambda: g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)),
+               180, procs)
+        if args.autopilot == "px4":  # param 7 is an altitude above sea level there: NaN takes 2.5 m above home
+            g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+        else:
+            g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, height)
+
+        def altitude() -> float:
+            m = g.latest.get("GLOBAL_POSITION_INT")
+            return m.relative_alt / 1000.0 if m else 0.0
+
+        _until("airborne", lambda: altitude() > height - 0.3, 120, procs)
+
+        def clock() -> float:
+            return g.latest["GLOBAL_POSITION_INT"].time_boot_ms / 1000.0
+
+        time.sleep(1.0)  # past the climb
+        t0, wall0, cpu0 = clock(), time.monotonic(), _cpu_seconds(plant.pid)
+        errors = [0.0]
+
+        def hovered() -> bool:
+            errors.append(abs(altitude() - height))
+            return clock() - t0 >= args.hover
+
+        _until("hovered", hovered, 600, procs)
+        worst = max(errors)
+        wall = time.monotonic() - wall0
+        result.update(sim=clock() - t0, wall=wall, real_time_factor=(clock() - t0) / wall,
+                      plant_cpu_share=(_cpu_seconds(plant.pid) - cpu0) / wall, hover_error=worst, ok=True)
+    except Exception as error:  # noqa: BLE001 - reported with the logs
+        logs = "\n".join(p.read_text(errors="replace")[-2000:] for p in sorted(tmp.rglob("*.log")))
+        result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(), logs=logs,
+                      texts=g.texts[-20:] if g else [], acks=g.acks[-10:] if g else [],
+                      mode=g.heartbeat().custom_mode if g and g.heartbeat() else None)
+    finally:
+        if g is not None:
+            g.close()
+        for proc in procs:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    return result
+
+
+SCENARIOS = {"px4-mission": px4_mission, "ardupilot": ardupilot_flight, "hover": hover, "hover-process": hover_process}
 
 
 def main(argv: list[str] | None = None) -> int:
