@@ -99,6 +99,8 @@ class ArduPilotLink:
             packet = parse_servo_packet(data)
             if packet is None:
                 self.garbage += 1
+                log.debug("ardupilot link on port %d: a %d-byte datagram from %s is not a servo packet",
+                          self.port, len(data), addr)
                 continue
             packets.append((packet, addr))
         return packets

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import select
+import shutil
 import threading
 import time
 from dataclasses import dataclass, field
@@ -428,6 +429,4 @@ class Plant:
         for v in self.vehicles:
             v.close()
         self.vehicles = []
-        import shutil
-
         shutil.rmtree(self._unzip, ignore_errors=True)

@@ -154,7 +154,11 @@ class Px4Link:
         if not data:
             self.drop("PX4 closed the connection")
             return []
+        before = self.garbage
         messages = self.decoder.stream(data)
+        if self.garbage != before:
+            log.debug("px4 link on port %d: %d chunk(s) of bytes that are not MAVLink skipped", self.port,
+                      self.garbage - before)
         for m in messages:
             if m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL \
                     and int(m.param1) == M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
