@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
 import traceback
 from collections.abc import Callable
 
@@ -22,6 +23,23 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 # What an output without a start value reads as until the model computes it (None would raise
 # in the getters' type conversion, an error logged with its traceback at every read).
 _FALLBACK = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
+
+
+_HELD_NAMESPACES: list[dict] = []
+
+
+def hold_namespace(namespace: dict) -> None:
+    """Keep one more reference to an entry-point script's globals (see build.entry_point_script):
+    pythonfmu 0.7.0 releases one it does not own at every instantiation."""
+    _HELD_NAMESPACES.append(namespace)
+
+
+def _drop_repeated_path(folder: str | None) -> None:
+    """pythonfmu inserts the resources folder at the front of sys.path at every instantiation;
+    keep its first occurrence only, so sys.path (and every later import's search) stays short."""
+    repeats = [i for i, entry in enumerate(sys.path) if entry == folder][1:]
+    for i in reversed(repeats):
+        del sys.path[i]
 
 
 def vr_text(vr: object, names: list[str]) -> str:
@@ -55,6 +73,7 @@ class TableSlave(Fmi2Slave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+        _drop_repeated_path(kwargs.get("resources"))
         self.modelName = self.MODEL_NAME
         self.values = {v.name: _FALLBACK[v.type] if v.start is None else v.start for v in self.VARIABLES}
         self.table = {v.name: v for v in self.VARIABLES}

@@ -79,6 +79,7 @@ def _source_files(spec: FmuSpec):
                 yield f, f"{dest}/{f.relative_to(src).as_posix()}"
         else:
             yield src, dest
+    yield spec.slave_source, f"{spec.slave_package}/{spec.slave_source.name}"
 
 
 def build_tag(spec: FmuSpec) -> str:
@@ -108,7 +109,7 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
             target.write_text(private_imports(f.read_text(), package))
         (pkg / "__init__.py").write_text(f'"""Private copy of the {spec.model_identifier} model code."""\n')
         script = tmp / f"{spec.model_identifier}_{tag}.py"
-        script.write_text(entry_point_script(spec.slave_source.read_text(), package, spec.slave_package))
+        script.write_text(entry_point_script(spec.slave_source, package, spec.slave_package))
         loaded = set(sys.modules)
         try:
             raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg])
@@ -154,17 +155,25 @@ def private_imports(source: str, package: str) -> str:
     return re.sub(r"^from mavbridge\.", f"from {package}.mavbridge.", source, flags=re.M)
 
 
-def entry_point_script(source: str, package: str, slave_package: str) -> str:
-    """The slave module with its relative imports made absolute into the vendored package.
+def entry_point_script(slave_source: Path, package: str, slave_package: str) -> str:
+    """The FMU's entry-point script: it imports the slave class from the vendored package.
 
-    pythonfmu's loader re-executes the entry-point script on each instantiation and only works
-    reliably when the slave class is defined in that script itself (a class merely imported
-    there is lost on the second instantiation in a process), so the slave's own source is it.
+    pythonfmu 0.7.0 runs this script again at every fmi2Instantiate (findClass: a fresh locals
+    dict over the module's globals), keeps a reference to every class it sees there, and drops
+    one reference to the module's globals that it never took. A script that defines the slave
+    class leaks that class (about 26 kB) per instance; this one only rebinds a class imported
+    once, and `hold_namespace(globals())` gives back the reference pythonfmu takes away (without
+    it the module's namespace is freed under pythonfmu and the next instantiation fails).
     """
-    parent = f"{package}.{slave_package}".rsplit(".", 1)[0]
-    source = private_imports(source, package)
-    source = re.sub(r"^from \.\.(\w)", rf"from {parent}.\1", source, flags=re.M)
-    return re.sub(r"^from \.(\w)", rf"from {package}.{slave_package}.\1", source, flags=re.M)
+    source = slave_source.read_text()
+    found = re.search(r"^class (\w+)\(\s*TableSlave\s*\)\s*:", source, flags=re.M)
+    if found is None:
+        raise ValueError(f"{slave_source}: no class deriving from TableSlave")
+    module = f"{package}.{slave_package}.{slave_source.stem}"
+    return (f'"""pythonfmu entry point: the slave class lives in {module}."""\n\n'
+            f"from {package}.fmu.adapter import hold_namespace\n"
+            f"from {module} import {found[1]}  # noqa: F401\n\n"
+            "hold_namespace(globals())\n")
 
 
 def model_description(spec: FmuSpec, tag: str) -> bytes:

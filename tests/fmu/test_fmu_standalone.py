@@ -78,12 +78,14 @@ def test_uses_its_private_copy_next_to_an_installed_quadfmu(quad_fmu, monkeypatc
     assert max_deviation({n: result[n] for n in NAMES}, reference, NAMES) <= 1e-12
 
     tag = _tag(quad_fmu)
-    slave_module = sys.modules[f"quad_{tag}"]
+    entry_point = sys.modules[f"quad_{tag}"]
+    slave_module = sys.modules[f"_quad_{tag}.fmu.slave"]
     private = sys.modules[f"_quad_{tag}.core.vehicle"]
-    assert slave_module.__name__.startswith("quad_") and private.__name__.startswith("_quad_")
+    assert entry_point.__name__.startswith("quad_") and private.__name__.startswith("_quad_")
+    assert entry_point.QuadSlave is slave_module.QuadSlave
     assert slave_module.Vehicle is private.Vehicle
     assert private.Vehicle is not quadfmu.core.vehicle.Vehicle
-    for module in (slave_module, private, sys.modules[f"_quad_{tag}.fmu.adapter"]):
+    for module in (entry_point, slave_module, private, sys.modules[f"_quad_{tag}.fmu.adapter"]):
         path = Path(module.__file__).resolve()
         assert not path.is_relative_to(REPO), path
         resources = path.parent if path.parent.name == "resources" else path.parent.parent.parent
