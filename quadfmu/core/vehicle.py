@@ -34,6 +34,9 @@ MODES = (0, 1, 2)
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
 MAX_RATE = 1e4
+# Work one advance() may do (docs/robustness.md): h = 1e-12 would otherwise make a doStep that
+# never returns. A million internal steps is 1,000 s of flight at the default h.
+MAX_SUBSTEPS = 1_000_000
 
 
 @dataclass
@@ -162,6 +165,9 @@ class Vehicle:
         """
         if not (math.isfinite(duration) and duration >= 0.0):
             raise InputError("step size", duration, "must be finite and >= 0")
+        if duration > MAX_SUBSTEPS * self.params.h:
+            raise InputError("step size", duration, f"needs more than {MAX_SUBSTEPS} internal steps of "
+                             f"h = {self.params.h:g} s; take smaller communication steps or a larger h")
         inputs.validate()
         before = self.snapshot()
         try:

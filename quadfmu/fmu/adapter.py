@@ -1,15 +1,21 @@
 """A table-driven pythonfmu slave that never lets an exception reach pythonfmu's C wrapper.
 
 pythonfmu 0.7.0 turns any Python exception into fmi2Fatal and then keeps using objects it has
-released (the process may crash later), and only `do_step` returning False yields fmi2Discard.
-So every FMI entry point here catches, logs the reason through the FMI logger and returns a
-status a host can handle: fmi2Discard from doStep, fmi2OK (with the reason logged) elsewhere.
+released (the process may crash later). What each entry point can return through its C wrapper
+(pythonfmu-export, fmi_functions.cpp / PySlaveInstance.cpp of 0.7.0):
+  fmi2DoStep         fmi2OK, or fmi2Discard when do_step returns False; an exception: fmi2Fatal
+  every other call   fmi2OK; an exception: fmi2Fatal (there is no path to fmi2Error or fmi2Warning)
+So where FMI 2.0 asks for fmi2Error this adapter does the nearest thing the wrapper allows: it
+refuses the request (a setter keeps the old value, a state is not restored, a step does not
+advance), logs the reason with status fmi2Error (category logStatusError), returns fmi2OK from
+calls other than doStep, and makes doStep answer fmi2Discard. docs/robustness.md lists the gaps.
 Model classes declare VARIABLES (see variables.py) and implement a few hooks.
 """
 
 from __future__ import annotations
 
 import functools
+import json
 import math
 import sys
 import traceback
@@ -24,6 +30,16 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 # in the getters' type conversion, an error logged with its traceback at every read).
 _FALLBACK = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
 
+
+# Life of an instance (FMI 2.0 Co-Simulation state machine, the part a slave can see).
+INSTANTIATED, INITIALISING, STEPPING, TERMINATED = "instantiated", "initialising", "stepping", "terminated"
+STATE_FORMAT = 2  # of _get_fmu_state's dict; a state without it is refused
+_STATE_TYPES = {  # is this JSON value one of that type?
+    "Real": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+    "Integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "Boolean": lambda v: isinstance(v, (bool, int)),
+    "String": lambda v: isinstance(v, str),
+}
 
 _HELD_NAMESPACES: list[dict] = []
 
@@ -80,6 +96,11 @@ class TableSlave(Fmi2Slave):
         self.names = [v.name for v in self.VARIABLES]
         self.refs_by_type = {t: {i for i, v in enumerate(self.VARIABLES) if v.type == t} for t in _TYPES}
         self.initialised = False
+        self.phase = INSTANTIATED
+        self.start_time = 0.0
+        self.time = 0.0  # where the next communication step must start
+        self.stop_time: float | None = None
+        self.experiment_fault = ""  # why fmi2SetupExperiment was refused
         for v in self.VARIABLES:
             kind = _TYPES[v.type]
             var = kind(
@@ -145,37 +166,110 @@ class TableSlave(Fmi2Slave):
     def get_string(self, vrs):
         return self._read_typed(vrs, "String", str)
 
+    def refusal(self, var) -> str:
+        """Why the host may not set `var` now ("" if it may)."""
+        if var.causality not in ("parameter", "input"):
+            return f"{var.causality}s cannot be set"
+        if var.variability in ("fixed", "constant") and self.phase in (STEPPING, TERMINATED):
+            return "fixed after initialisation (set it before fmi2ExitInitializationMode)"
+        return ""
+
+    def _write_typed(self, vrs, values, type_name: str, convert) -> None:
+        # Value by value: a refused one is logged and keeps its value, the others are set.
+        names = self.names
+        for vr, value in zip(vrs, values):
+            if vr not in self.refs_by_type[type_name]:
+                self.log_error(f"fmi2Set{type_name}: value reference {vr_text(vr, names)} is not of type {type_name}")
+                continue
+            var = self.VARIABLES[vr]
+            why = self.refusal(var)
+            if why:
+                self.log_error(f"fmi2Set{type_name} {var.name} = {value!r} refused: {why}; "
+                               f"it keeps {self.values[var.name]!r}")
+                continue
+            self.write(var.name, convert(value))
+
     @guarded(None)
     def set_real(self, vrs, values):
-        return super().set_real(vrs, values)
+        self._write_typed(vrs, values, "Real", float)
 
     @guarded(None)
     def set_integer(self, vrs, values):
-        return super().set_integer(vrs, values)
+        self._write_typed(vrs, values, "Integer", int)
 
     @guarded(None)
     def set_boolean(self, vrs, values):
-        return super().set_boolean(vrs, values)
+        self._write_typed(vrs, values, "Boolean", bool)
 
     @guarded(None)
     def set_string(self, vrs, values):
-        return super().set_string(vrs, values)
+        self._write_typed(vrs, values, "String", str)
 
     @guarded(None)
-    def setup_experiment(self, start_time, stop_time, tolerance):
-        self.start_time = float(start_time or 0.0)
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        if self.phase != INSTANTIATED:
+            self.log_error("fmi2SetupExperiment refused: only allowed before fmi2EnterInitializationMode")
+            return
+        start = float(start_time or 0.0)
+        stop = None if stop_time is None else float(stop_time)
+        self.experiment_fault = ""
+        if not math.isfinite(start):
+            self.experiment_fault = f"start time {start} is not finite"
+        elif stop is not None and not stop >= start:
+            self.experiment_fault = f"stop time {stop:g} is before the start time {start:g}"
+        if self.experiment_fault:
+            self.log_error(f"fmi2SetupExperiment refused: {self.experiment_fault}")
+            return
+        self.start_time, self.stop_time = start, stop
+
+    @guarded(None)
+    def enter_initialization_mode(self):
+        if self.phase != INSTANTIATED:
+            self.log_error("fmi2EnterInitializationMode refused: the instance is already initialised")
+            return
+        self.phase = INITIALISING
 
     @guarded(None)
     def exit_initialization_mode(self):
+        if self.phase != INITIALISING:
+            self.log_error("fmi2ExitInitializationMode refused: not in initialisation mode")
+            return
         self.initialise()
         self.initialised = True
+        self.phase = STEPPING
+        self.time = self.start_time
 
     @guarded(False)
     def do_step(self, current_time, step_size):
-        return self.step(current_time, step_size)
+        why = self.step_refusal(current_time, step_size)
+        if why:
+            self.log_error(f"fmi2DoStep({current_time:.9g}, {step_size:.9g}) refused: {why}")
+            return False
+        ok = self.step(current_time, step_size)
+        if ok:
+            self.time = current_time + step_size
+        return ok
+
+    def step_refusal(self, t: float, dt: float) -> str:
+        """Why a doStep from `t` by `dt` breaks FMI's rules here ("" if it does not)."""
+        if self.phase == TERMINATED:
+            return "the instance is terminated (fmi2Reset or a new instance first)"
+        if self.phase != STEPPING:
+            return "the instance is not initialised (fmi2ExitInitializationMode first)"
+        if self.experiment_fault:
+            return self.experiment_fault
+        slack = 1e-9 * max(1.0, abs(self.time), abs(dt))
+        if not math.isfinite(t) or abs(t - self.time) > slack:
+            return f"the communication point does not continue from the last one, t = {self.time:.9g}"
+        if self.stop_time is not None and math.isfinite(dt) and t + dt > self.stop_time + slack:
+            return f"the step ends after the stop time {self.stop_time:.9g} set by fmi2SetupExperiment"
+        return ""
 
     @guarded(None)
     def terminate(self):
+        if self.phase == TERMINATED:
+            return
+        self.phase = TERMINATED
         self.close()
 
     def initialise(self) -> None:
@@ -191,10 +285,59 @@ class TableSlave(Fmi2Slave):
     # --- FMU state: variable values plus the model's own state, all JSON-able -----------
     @guarded(None)
     def _get_fmu_state(self):
-        return {"values": dict(self.values), "initialised": self.initialised, "model": self.model_state()}
+        return {"format": STATE_FORMAT, "values": dict(self.values), "initialised": self.initialised,
+                "phase": self.phase, "time": self.time, "start_time": self.start_time, "stop_time": self.stop_time,
+                "model": self.model_state()}
 
     @guarded(None)
     def _set_fmu_state(self, state):
+        """Restore a state, all or nothing: a malformed one is refused and this instance keeps its own."""
+        why = self._state_problem(state)
+        if why:
+            self.log_error(f"fmi2SetFMUstate refused: {why}; the instance keeps its state")
+            return
+        before = self._get_fmu_state()
+        try:
+            self._restore(state)
+        except Exception as error:  # noqa: BLE001 - malformed inside: put everything back
+            self._restore(before)
+            self.log_error(f"fmi2SetFMUstate refused: the state is malformed ({type(error).__name__}: {error}); "
+                           "the instance keeps its state", detail=traceback.format_exc())
+
+    def _state_problem(self, state) -> str:
+        if isinstance(state, dict) and "invalid" in state and len(state) == 1:
+            return f"fmi2DeSerializeFMUstate was given bytes that are not a state of this FMU ({state['invalid']})"
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            return "not a state of this FMU"
+        values = state.get("values")
+        if not isinstance(values, dict) or set(values) != set(self.values):
+            return "its variables are not this FMU's"
+        for name, value in values.items():
+            if not _STATE_TYPES[self.table[name].type](value):
+                return f"{name} = {value!r} is not a {self.table[name].type}"
+        if state.get("phase") not in (INSTANTIATED, INITIALISING, STEPPING, TERMINATED):
+            return f"unknown phase {state.get('phase')!r}"
+        return ""
+
+    def _restore(self, state: dict) -> None:
         self.values = dict(state["values"])
-        self.initialised = state["initialised"]
+        self.initialised = bool(state["initialised"])
+        self.phase = state["phase"]
+        self.time = float(state["time"])
+        self.start_time = float(state["start_time"])
+        self.stop_time = None if state["stop_time"] is None else float(state["stop_time"])
         self.restore_model_state(state["model"])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        """Never raises (pythonfmu would answer fmi2Fatal): garbage becomes a state that
+        fmi2SetFMUstate refuses with the reason logged."""
+        try:
+            state = json.loads(bytes(data).decode("utf-8"))
+        except Exception as error:  # noqa: BLE001 - any garbage
+            return {"invalid": f"{type(error).__name__}: {str(error)[:200]}"}
+        return state if isinstance(state, dict) else {"invalid": f"a JSON {type(state).__name__}, not a state"}

@@ -123,7 +123,12 @@ class QuadSlave(TableSlave):
         # (formulation, integrator, h), which set_params refuses, e.g. a state restored into
         # another instance. A tunable change set but not yet applied stays pending.
         params = Params(**state["params"])
-        self.vehicle = self._build_vehicle(params, state["control_start_time"])
-        self.vehicle.restore(state["vehicle"])
+        vehicle = self._build_vehicle(params, state["control_start_time"])
+        shape = len(vehicle.state)
+        vehicle.restore(state["vehicle"])
+        if len(vehicle.state) != shape or not all(isinstance(v, float) for v in vehicle.state):
+            raise ValueError(f"the vehicle state needs {shape} floats, got {state['vehicle']['state']!r:.80}")
+        vehicle.outputs()  # every output computes from it
+        self.vehicle = vehicle
         self.params_dirty = (any(self.values[n] != getattr(params, n) for n in _PARAM_NAMES)
                              or self.values["control_start_time"] != state["control_start_time"])
