@@ -19,7 +19,7 @@ from .dialect import mavlink as M
 from .flight import Guidance, Limits, Target
 from .geo import PX4_SITL_HOME, Home
 from .missions import MissionService
-from .params import FmuParameter, ParamResult, ParamService
+from .params import FmuParameter, ParamResult, ParamService, lift_problem
 from .setpoints import (
     PositionSetpoint,
     SetpointError,
@@ -73,6 +73,7 @@ class Autopilot:
         self.config = config
         self.sysid, self.compid, self.home = config.sysid, config.compid, config.home
         self._out: list = []
+        self._statustext_id = 0  # of the last STATUSTEXT sent in chunks
         self.params = ParamService(fmu_parameters, self._send, self.notify)
         self.commands = CommandService(self, self._send, self.notify)
         self.missions = MissionService(self._send)
@@ -206,16 +207,26 @@ class Autopilot:
         self._announce()
 
     def notify(self, severity: int, text: str) -> None:
-        self._send(M.MAVLink_statustext_message(severity, text.encode()[:50]))
+        """One STATUSTEXT, or several chunks of one (the MAVLink way: same id, chunk_seq 0, 1, ...)."""
+        chunks = telemetry.statustext_chunks(text)
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % 65535 + 1
+        for seq, chunk in enumerate(chunks):
+            self._send(M.MAVLink_statustext_message(severity, chunk, self._statustext_id if len(chunks) > 1 else 0,
+                                                    seq))
 
     # ===== actions (the command handlers call these) ===========================================
     def arm(self, force: bool = False) -> Outcome:
         if self.armed:
             return Outcome(ACCEPTED)
         if self.fault:
-            return Outcome(DENIED, text=f"Arming denied: FMU {self.fault}"[:50])
+            return Outcome(DENIED, text=f"Arming denied: FMU {self.fault}")
         if self.state is None or not self.state["landed"]:
             return Outcome(DENIED, text="Arming denied: not landed")
+        lift = lift_problem(*(self.params.fmu_value(n, d) for n, d in (("m", 0.0), ("g", 0.0), ("k", 1.0),
+                                                                         ("omega_max", 1.0))))
+        if lift:
+            return Outcome(DENIED, text=f"Arming denied: {lift}")
         if not all(math.isfinite(float(self.state[k])) for k in ("x", "y", "z", "phi", "theta", "psi")):
             return Outcome(DENIED, text="Arming denied: FMU state not finite")
         self._set_armed(True)
@@ -255,7 +266,7 @@ class Autopilot:
         if yaw is not None and not math.isfinite(yaw):
             return Outcome(DENIED, text="Takeoff denied: yaw not finite")
         if self.fault:
-            return Outcome(DENIED, text=f"Takeoff denied: FMU {self.fault}"[:50])
+            return Outcome(DENIED, text=f"Takeoff denied: FMU {self.fault}")
         if not self.armed:
             return Outcome(DENIED, text="Takeoff denied: disarmed")
         psi = None if yaw is None else 0.5 * math.pi - yaw  # NED yaw -> ENU

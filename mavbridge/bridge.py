@@ -37,7 +37,7 @@ log = logging.getLogger("mavbridge")
 
 # (connection, local port of instance 0, shift the remote port per instance)
 DEFAULT_LINKS = (("udpout:127.0.0.1:14550", 18570, False), ("udpout:127.0.0.1:14540", 14580, True))
-MAX_STEP_FAILURES = 3  # consecutive failed FMU steps before the instance is reset
+MAX_STEP_FAILURES = 3  # consecutive failed FMU steps before the vehicle is held where it failed
 STATS_INTERVAL = 0.5  # s wall, link statistics and load refresh
 
 
@@ -57,6 +57,9 @@ class BridgeOptions:
     initial_yaw: float = 0.0  # rad, NED (0 = facing north)
     rates: dict | None = None  # telemetry rates in Hz (None: telemetry.DEFAULT_RATES)
     parameters: dict = field(default_factory=dict)  # FMU start values
+    # quad.fmu's formulation: 2 (quaternion) flies any attitude; 1 (the paper's Euler-Lagrange)
+    # fails at 90 deg of pitch (a flip, a tumble after a collision). `parameters` may override it.
+    formulation: int = 2
 
     def links_for(self, instance: int) -> list[tuple[Endpoint, int | None]]:
         """The endpoints (and preferred local ports) of instance `instance` (0-based, absolute)."""
@@ -81,7 +84,9 @@ class Vehicle:
         self.instance = instance
         self.sysid = sysid
         self.host = FmuHost(fmu_path, options.step, instance_name=f"quad_sys{sysid}", initial_yaw=options.initial_yaw,
-                            start_values=options.parameters, unzip_dir=unzip_dir)
+                            start_values={"formulation": options.formulation, **options.parameters},
+                            unzip_dir=unzip_dir)
+        self.held = False  # the FMU failed for good: the vehicle stays where it failed until a reboot
         try:
             config = AutopilotConfig(sysid=sysid, home=options.home, rates=options.rates,
                                      uid=int.from_bytes(vehicle_uid(sysid, instance), "little"),
@@ -111,19 +116,24 @@ class Vehicle:
         if command.parameters:
             ap.parameters_applied(self.host.apply_parameters(command.parameters))
         self.host.apply_inputs(command.inputs)
-        try:
-            self.host.step()
-        except StepFailed as error:
-            log.error("vehicle %d: FMU step at t = %.3f s failed: %s", self.sysid, self.host.time, error)
-            ap.fmu_fault(str(error))
-            if self.host.failures >= MAX_STEP_FAILURES:
-                log.error("vehicle %d: resetting the FMU instance", self.sysid)
-                self.host.reset()
-                self.state = self.host.outputs()
+        if self.held:
+            self.host.hold()
         else:
-            self.state = self.host.outputs()
+            try:
+                self.host.step()
+            except StepFailed as error:
+                log.error("vehicle %d: FMU step at t = %.3f s failed: %s", self.sysid, self.host.time, error)
+                ap.fmu_fault(str(error))
+                if self.host.failures >= MAX_STEP_FAILURES:
+                    log.error("vehicle %d: held where it failed (x, y, z = %.2f, %.2f, %.2f m); a reboot "
+                              "(MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN) starts it again at home", self.sysid,
+                              self.state["x"], self.state["y"], self.state["z"])
+                    self.held = True
+            else:
+                self.state = self.host.outputs()
         if ap.reboot_requested:
             self.host.reset()
+            self.held = False
             self.state = self.host.outputs()
             ap.fmu_reset()
         self.flush()

@@ -119,6 +119,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="MAVLink 2 signing key, 64 hex digits: sign everything, accept only signed packets")
     p.add_argument("--duration", type=_duration, help="stop after this much simulation time (s)")
     p.add_argument("--stats-json", type=Path, help="write run statistics (real-time factor, jitter, CPU) here at exit")
+    p.add_argument("--formulation", type=int, choices=(1, 2), default=2,
+                   help="quad.fmu dynamics: 2 = quaternion (default; any attitude), 1 = the paper's Euler-Lagrange "
+                        "(fails at 90 deg of pitch)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
     return p
 
@@ -136,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
 
     options = BridgeOptions(fmu=args.fmu, outs=args.out, sysid=args.sysid, instances=args.instances,
                             first_instance=args.first_instance, speed=args.speed, step=args.step, home=args.home,
-                            tlog=args.tlog, signing_key=args.signing_key, duration=args.duration)
+                            tlog=args.tlog, signing_key=args.signing_key, duration=args.duration,
+                            formulation=args.formulation)
     try:
         bridge = Bridge(options)
     except (OSError, ValueError) as error:

@@ -27,6 +27,12 @@ SIGNING_EPOCH = 1420070400  # 2015-01-01 UTC; signing timestamps count 10 us fro
 STREAM_MAX_AGE = 60 * 100_000  # a new stream's first timestamp may be at most 60 s old
 MAX_STREAMS = 256
 MAX_STREAM_REMAINDER = 1024
+# What one datagram (or one stream chunk) may cost, checked before and while parsing: no ground
+# station sends more in one datagram, and a flood of big or crafted ones must not starve telemetry.
+MAX_DATAGRAM = 2048  # bytes; a bigger datagram is dropped unparsed (several MAVLink 2 packets fit)
+MAX_MESSAGES_PER_DATAGRAM = 32  # messages taken from one datagram; the rest is dropped
+MAX_RESYNC = 32  # failed decode attempts in one datagram or stream chunk before the rest is dropped
+MAX_CHUNK = MAX_DATAGRAM  # bytes read from a stream (TCP, serial) at a time
 
 
 def signing_timestamp(now: float | None = None) -> int:
@@ -57,13 +63,14 @@ class RxCounters:
     unsigned: int = 0  # unsigned packets while signing is required
     bad_signature: int = 0
     replayed: int = 0  # good signature, timestamp not newer than the stream's last
+    oversize: int = 0  # datagrams over MAX_DATAGRAM, or datagrams and chunks cut short by the limits
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @property
     def rejected(self) -> int:
-        return self.bad + self.unknown + self.unsigned + self.bad_signature + self.replayed
+        return self.bad + self.unknown + self.unsigned + self.bad_signature + self.replayed + self.oversize
 
 
 class Encoder:
@@ -99,6 +106,9 @@ class Decoder:
     def datagram(self, data: bytes) -> list:
         """Messages in one datagram; nothing carries over to the next."""
         self.counters.datagrams += 1
+        if len(data) > MAX_DATAGRAM:
+            self.counters.oversize += 1
+            return []
         messages, _ = self._frame(data, final=True)
         return messages
 
@@ -114,7 +124,11 @@ class Decoder:
         n = len(data)
         i = 0
         garbage = False
+        failures = 0
         while i < n:
+            if failures >= MAX_RESYNC or (final and len(out) >= MAX_MESSAGES_PER_DATAGRAM):
+                self.counters.oversize += 1
+                return out, b""
             b = data[i]
             header = HEADER_V2 if b == MAGIC_V2 else HEADER_V1 if b == MAGIC_V1 else 0
             if not header:
@@ -142,6 +156,7 @@ class Decoder:
             msg = self._decode(packet, b == MAGIC_V2, flags)
             if msg is False:  # not a valid packet here: resynchronise on the next magic byte
                 self.counters.bad += 1
+                failures += 1
                 i += 1
                 continue
             i += total

@@ -276,6 +276,12 @@ class FmuHost:
         self.n += 1
         self.time = self.origin + self.n * self.step_size  # no accumulated round-off
 
+    def hold(self) -> None:
+        """One communication step of time without stepping the FMU: a vehicle that failed stays
+        where it failed (the FMU's state is the last good one) while the clock goes on."""
+        self.n += 1
+        self.time = self.origin + self.n * self.step_size
+
     def last_error(self) -> str:
         log = _LOGS.get(self.instance_name)
         if not log:

@@ -21,6 +21,8 @@ import socket
 import time
 from dataclasses import dataclass
 
+from .codec import MAX_CHUNK
+
 LOOPBACK = "127.0.0.1"
 ANY = "0.0.0.0"
 UDP_SCHEMES = ("udpin", "udp", "udpout", "udpbcast")
@@ -111,6 +113,10 @@ class Link:
     def receive(self, budget: int) -> list[tuple[object, bytes]]:
         """Up to `budget` chunks as (source key, bytes); never blocks."""
         raise NotImplementedError
+
+    def source_keys(self) -> set | None:
+        """The source keys that can still send (None: any key, they never go away)."""
+        return None
 
     def close(self) -> None:
         pass
@@ -246,6 +252,9 @@ class TcpLink(Link):
         peer.sock.close()
         self.peers.remove(peer)
 
+    def source_keys(self) -> set:
+        return {p.key for p in self.peers}
+
     def send(self, data: bytes) -> None:
         for peer in list(self.peers):
             try:
@@ -282,7 +291,7 @@ class TcpLink(Link):
         for peer in list(self.peers):
             for _ in range(budget):
                 try:
-                    data = peer.sock.recv(65536)
+                    data = peer.sock.recv(MAX_CHUNK)
                 except (BlockingIOError, InterruptedError):
                     break
                 except OSError:
@@ -331,7 +340,7 @@ class MavutilLink(Link):
         out = []
         for _ in range(budget):
             try:
-                data = self.conn.recv(4096)
+                data = self.conn.recv(MAX_CHUNK)
             except Exception:  # noqa: BLE001
                 break
             if not data:

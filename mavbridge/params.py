@@ -22,6 +22,24 @@ FMU_PREFIX = "QUAD_"
 SHORT_NAMES = {"control_start_time": "CTRL_START", "ground_contact": "GND_CONTACT"}
 LIST_BURST = 16  # PARAM_VALUEs of a list sent per update
 
+# What a PARAM_SET may make of an FMU parameter (docs/robustness.md): the FMU accepts any positive
+# mass, the bridge only masses a quadcopter can have. Ranges are generous (toy to heavy-lift);
+# a parameter not listed only needs a finite value the FMU accepts.
+PLAUSIBLE = {
+    "m": (0.01, 100.0), "g": (0.0, 30.0), "l": (0.01, 5.0), "k": (1e-10, 1e-2), "b": (1e-12, 1e-3),
+    "Ixx": (1e-7, 10.0), "Iyy": (1e-7, 10.0), "Izz": (1e-7, 10.0), "omega_max": (10.0, 1e5),
+    "kp": (0.0, 1e3), "ki": (0.0, 1e3), "kd": (0.0, 1e3), "i_limit": (0.0, 100.0),
+    "kp_xy": (0.0, 100.0), "kd_xy": (0.0, 100.0), "kp_z": (0.0, 100.0), "kd_z": (0.0, 100.0),
+    "max_tilt": (0.01, 1.5), "control_start_time": (0.0, 1e6),
+}
+INT32 = (-(2**31), 2**31 - 1)
+
+
+def lift_problem(m: float, g: float, k: float, omega_max: float) -> str:
+    """Why the rotors cannot carry the weight ("" if they can)."""
+    weight, thrust = m * g, 4.0 * k * omega_max**2
+    return f"cannot lift: weight {weight:.3g} N > max thrust {thrust:.3g} N" if weight >= thrust else ""
+
 
 @dataclass(frozen=True)
 class FmuParameter:
@@ -95,6 +113,7 @@ class _Entry:
     tunable: bool
     minimum: float = -math.inf
     maximum: float = math.inf
+    type: str = "Real"  # the FMU variable's type (Integer, Boolean: sent as REAL32 too)
 
 
 class ParamService:
@@ -108,7 +127,8 @@ class ParamService:
         fmu_parameters = list(fmu_parameters)
         names = _unique([mavlink_name(p.name) for p in fmu_parameters])
         for name, p in zip(names, fmu_parameters):
-            self.entries.append(_Entry(name, p.name, float(p.value), p.tunable))
+            low, high = PLAUSIBLE.get(p.name, (-math.inf, math.inf))
+            self.entries.append(_Entry(name, p.name, float(p.value), p.tunable, low, high, p.type))
         for b in bridge_parameters:
             self.entries.append(_Entry(b.name, None, float(b.default), True, b.minimum, b.maximum))
         self.index = {e.name: i for i, e in enumerate(self.entries)}
@@ -158,7 +178,7 @@ class ParamService:
                 continue
             self.entries[i].value = float(r.value)
             if not r.accepted:
-                self.notify(M.MAV_SEVERITY_WARNING, f"{self.entries[i].name} rejected: {r.reason}"[:50])
+                self.notify(M.MAV_SEVERITY_WARNING, f"{self.entries[i].name} rejected: {r.reason}")
             self._send_value(i)
 
     # --- internals ----------------------------------------------------------------------
@@ -189,15 +209,9 @@ class ParamService:
             return
         e = self.entries[i]
         value = float(msg.param_value)
-        reason = ""
-        if not math.isfinite(value):
-            reason = f"value {value} is not finite"
-        elif not e.tunable:
-            reason = "fixed after initialisation"
-        elif not e.minimum <= value <= e.maximum:
-            reason = f"{value:g} outside [{e.minimum:g}, {e.maximum:g}]"
+        reason = self._refusal(e, value, int(msg.param_type))
         if reason:
-            self.notify(M.MAV_SEVERITY_WARNING, f"{e.name} rejected: {reason}"[:50])
+            self.notify(M.MAV_SEVERITY_WARNING, f"{e.name} rejected: {reason}")
             self._send_value(i)  # the old value
             return
         if e.fmu_name is None:
@@ -205,3 +219,22 @@ class ParamService:
             self._send_value(i)
         else:
             self._changes[e.fmu_name] = value  # answered once the host has applied it
+
+    def _refusal(self, e: _Entry, value: float, param_type: int) -> str:
+        """Why PARAM_SET `e = value` is refused ("" if it is not)."""
+        if param_type not in (0, M.MAV_PARAM_TYPE_REAL32):  # 0: a client that leaves it unset
+            return f"type {param_type}, this parameter is REAL32"
+        if not math.isfinite(value):
+            return f"value {value} is not finite"
+        if not e.tunable:
+            return "fixed after initialisation"
+        if e.type == "Integer" and not (value == int(value) and INT32[0] <= value <= INT32[1]):
+            return f"{value:g} is not a 32-bit integer"
+        if e.type == "Boolean" and value not in (0.0, 1.0):
+            return f"{value:g} is not 0 or 1"
+        if not e.minimum <= value <= e.maximum:
+            return f"{value:g} outside [{e.minimum:g}, {e.maximum:g}]"
+        if e.fmu_name in ("m", "g", "k", "omega_max"):
+            now = {n: self.fmu_value(n, math.nan) for n in ("m", "g", "k", "omega_max")}
+            return lift_problem(**{**now, e.fmu_name: value}) if all(map(math.isfinite, now.values())) else ""
+        return ""

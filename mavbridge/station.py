@@ -29,6 +29,7 @@ class Station:
         self.tlog = tlog
         self.links: list[Link] = []
         self._decoders: dict = {}
+        self._retired = RxCounters()  # counters of decoders whose source went away (a closed TCP client)
         try:
             for endpoint, local_port in endpoints:
                 self.links.append(open_link(endpoint, local_port))
@@ -55,8 +56,23 @@ class Station:
                 if self.tlog is not None:
                     self.tlog.write(bytes(msg.get_msgbuf()))
                 ap.handle(msg, now_sim, now_link)
+        self._forget_gone_sources(link)
         self.flush()
         return len(chunks)
+
+    def _forget_gone_sources(self, link: Link) -> None:
+        """Drop the parsers of sources that are gone (each TCP connection gets its own), keeping
+        their counts: a client reconnecting forever must not grow the bridge."""
+        live = link.source_keys()
+        if live is None:
+            return
+        for k in [k for k in self._decoders if k[0] == id(link) and k[1] not in live]:
+            self._add_counts(self._retired, self._decoders.pop(k).counters)
+
+    @staticmethod
+    def _add_counts(total: RxCounters, counters: RxCounters) -> None:
+        for name, value in counters.as_dict().items():
+            setattr(total, name, getattr(total, name) + value)
 
     def receive_all(self, now_sim: float, now_link: float, seconds: float) -> None:
         """Read every link without blocking: one pass of at most RECEIVE_BUDGET chunks each, then
@@ -71,9 +87,9 @@ class Station:
 
     def rx_counters(self) -> RxCounters:
         total = RxCounters()
+        self._add_counts(total, self._retired)
         for d in self._decoders.values():
-            for name, value in d.counters.as_dict().items():
-                setattr(total, name, getattr(total, name) + value)
+            self._add_counts(total, d.counters)
         return total
 
     def flush(self) -> None:

@@ -10,7 +10,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from quadfmu.core.frames import enu_to_ned, euler_enu_to_ned, quaternion_enu_to_ned, rates_flu_to_frd
+from quadfmu.core.frames import (
+    enu_to_ned,
+    euler_enu_to_ned,
+    euler_from_quaternion,
+    quaternion_enu_to_ned,
+    rates_flu_to_frd,
+)
 
 from . import modes
 from .dialect import mavlink as M
@@ -105,8 +111,15 @@ def _milli_g(v: float) -> int:
     return _clamp_int(v / 9.80665 * 1000.0, -32768, 32767)
 
 
+def _euler_ned(s: dict) -> tuple:
+    """(roll, pitch, yaw) FRD/NED in MAVLink's ranges: roll and yaw in [-pi, pi], pitch in
+    [-pi/2, pi/2]. From the attitude quaternion, not the FMU's Euler angles, which formulation 1
+    integrates without wrapping (a vehicle that rolled twice reports phi = 4 pi)."""
+    return euler_enu_to_ned(*euler_from_quaternion(s["qw"], s["qx"], s["qy"], s["qz"]))
+
+
 def _yaw_ned(s: dict) -> float:
-    return euler_enu_to_ned(s["phi"], s["theta"], s["psi"])[2]
+    return _euler_ned(s)[2]
 
 
 def _heading_cdeg(s: dict) -> int:
@@ -118,6 +131,25 @@ def _geodetic(s: dict, ctx: Context):
     return ned_to_geodetic(n, e, d, ctx.home)
 
 
+STATUSTEXT_LEN = 50
+
+
+def statustext_chunks(text: str) -> list[bytes]:
+    """A text as STATUSTEXT chunks of 50 bytes (MAVLink: a text that fills its last chunk is
+    ended by an empty one); split on character boundaries, so every chunk is valid UTF-8."""
+    chunks, current = [], b""
+    for ch in text:
+        b = ch.encode()
+        if len(current) + len(b) > STATUSTEXT_LEN:
+            chunks.append(current)
+            current = b""
+        current += b
+    chunks.append(current)
+    if len(chunks) > 1 and len(chunks[-1]) == STATUSTEXT_LEN:
+        chunks.append(b"")
+    return chunks
+
+
 # --- builders: (state, ctx) -> message ------------------------------------------------------
 def heartbeat(s, ctx):
     return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC,
@@ -126,7 +158,7 @@ def heartbeat(s, ctx):
 
 
 def attitude(s, ctx):
-    roll, pitch, yaw = euler_enu_to_ned(s["phi"], s["theta"], s["psi"])
+    roll, pitch, yaw = _euler_ned(s)
     p, q, r = rates_flu_to_frd(s["p"], s["q"], s["r"])
     return M.MAVLink_attitude_message(_ms(ctx.time), roll, pitch, yaw, p, q, r)
 

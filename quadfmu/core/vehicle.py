@@ -37,6 +37,9 @@ MAX_RATE = 1e4
 # Work one advance() may do (docs/robustness.md): h = 1e-12 would otherwise make a doStep that
 # never returns. A million internal steps is 1,000 s of flight at the default h.
 MAX_SUBSTEPS = 1_000_000
+# A formulation-1 step that blows up while theta passes within this of +-90 deg (0.1 rad, 5.7 deg)
+# is reported as the gimbal singularity it is, not as a numerical divergence.
+NEAR_POLE = 0.1
 
 
 @dataclass
@@ -245,10 +248,18 @@ class Vehicle:
             s = dynamics_quat.normalise(s)
         else:
             try:
-                check_euler_regular(s[7], self.state[7])
-            except SingularityError:
-                self._check(s)  # a step that blew up is a divergence, not gimbal lock
+                self._check(s)
+            except DivergenceError as error:
+                # Near the pole the Euler-Lagrange equations themselves blow up (W^-1 ~ 1/cos theta):
+                # that is the gimbal singularity, whatever the numbers look like.
+                theta, reach = self.state[7], abs(self.state[10]) * h
+                if abs(math.remainder(theta - 0.5 * math.pi, math.pi)) - reach < NEAR_POLE:
+                    raise SingularityError(
+                        f"Euler singularity: the Euler-Lagrange equations blew up at theta = "
+                        f"{math.degrees(theta):.2f} deg, t = {self.t:.6g} s ({error}); use formulation 2 (quaternion)"
+                    ) from None
                 raise
+            check_euler_regular(s[7], self.state[7])
         self.state = s
         if p.ground_contact:
             self._ground()

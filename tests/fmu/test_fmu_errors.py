@@ -49,7 +49,7 @@ CASES: dict[str, tuple] = {
     "euler_singularity": ({**OPEN, "formulation": 1, "theta0": 1.4, "dtheta0": 2.0}, 0.01, 9,
                           ("euler singularity", "formulation 2"), ()),
     # numerical divergence: enormous rotor speeds, explicit Euler, big steps
-    "divergence_not_finite": (DIVERGE, 1.0, 1, ("numerical divergence",), ("not finite",)),
+    "divergence_not_finite": (DIVERGE, 1.0, 1, ("numerical divergence",), ("not finite", "beyond")),
     "divergence_bounds": (DIVERGE, 0.05, 1, ("numerical divergence",), ("beyond",)),
     # (an angle that explodes within one step also "crosses 90 deg": still a divergence)
     "divergence_not_gimbal_lock": ({**DIVERGE, "omega1": 1e6}, 1.0, 1,

@@ -393,12 +393,12 @@ def test_parameter_protocol():
     assert r.update(state()).parameters == [("kp", 9.5)]
     r.applied([ParamResult("kp", True, 9.5)])
     assert r.take("PARAM_VALUE")[0].param_value == 9.5
-    r.send(M.MAVLink_param_set_message(1, 1, b"QUAD_M", -1.0, M.MAV_PARAM_TYPE_REAL32))
-    assert r.update(state()).parameters == [("m", -1.0)]
-    r.applied([ParamResult("m", False, 0.468, "must be > 0")])
-    assert r.take("PARAM_VALUE")[0].param_value == pytest.approx(0.468)  # rejected: the old value
+    r.send(M.MAVLink_param_set_message(1, 1, b"QUAD_IXX", 0.0625, M.MAV_PARAM_TYPE_REAL32))  # plausible alone
+    assert r.update(state()).parameters == [("Ixx", 0.0625)]
+    r.applied([ParamResult("Ixx", False, 4.856e-3, "inertia violates the triangle inequality")])
+    assert r.take("PARAM_VALUE")[0].param_value == pytest.approx(4.856e-3)  # rejected: the old value
     # fixed, non-finite, out of range: rejected at once with the old value
-    for name, value in ((b"QUAD_H", 0.01), (b"QUAD_KD", NAN), (b"MIS_TAKEOFF_ALT", 1000.0)):
+    for name, value in ((b"QUAD_H", 0.01), (b"QUAD_KD", NAN), (b"MIS_TAKEOFF_ALT", 1000.0), (b"QUAD_M", -1.0)):
         r.send(M.MAVLink_param_set_message(1, 1, name, value, M.MAV_PARAM_TYPE_REAL32))
         (pv,) = r.take("PARAM_VALUE")
         assert pv.param_id == name.decode() and math.isfinite(pv.param_value) and pv.param_value != value
