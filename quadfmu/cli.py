@@ -1,4 +1,9 @@
-"""The `quadfmu` command: a thin layer over the library (build, run, sweep, cosim)."""
+"""The `quadfmu` command: a thin layer over the library (build, run, sweep, cosim).
+
+Exit codes (docs/robustness.md): 0 done (and every check passed), 1 a run failed or a check
+did not pass, 2 bad input (a scenario, FMU file, name, number or path; one line says which),
+3 an internal error (one line; a bug to report), 130 interrupted (Ctrl-C).
+"""
 
 from __future__ import annotations
 
@@ -66,10 +71,21 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+INTERNAL_ERROR = 3
+INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print(f"quadfmu {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except Exception as error:  # noqa: BLE001 - never a traceback: one line, a distinct exit code
+        print(f"quadfmu {args.command}: internal error: {type(error).__name__}: {error}", file=sys.stderr)
+        return INTERNAL_ERROR
 
 
 if __name__ == "__main__":

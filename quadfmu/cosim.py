@@ -56,6 +56,13 @@ def parse_assignment(text: str) -> tuple[str, str, str]:
     return instance, variable, value
 
 
+def _int32(text: str) -> int:
+    value = int(text)
+    if not -(2**31) <= value < 2**31:
+        raise ValueError(f"{value} is outside the 32-bit range of an FMI Integer")
+    return value
+
+
 def _boolean(text: str) -> bool:
     word = text.strip().lower()
     if word not in ("1", "true", "0", "false"):
@@ -92,7 +99,7 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
     variables = {name: {v.name.decode(): v for v in ex.slave_variables(index)} for name, index in slaves.items()}
     setters = {
         CosimVariableType.REAL.value: (ex.real_initial_value, float),
-        CosimVariableType.INTEGER.value: (ex.integer_initial_value, int),
+        CosimVariableType.INTEGER.value: (ex.integer_initial_value, _int32),
         CosimVariableType.BOOLEAN.value: (ex.boolean_initial_value, _boolean),
         CosimVariableType.STRING.value: (ex.string_initial_value, str),
     }

@@ -8,7 +8,10 @@ the bad value and exits 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -58,7 +61,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     sweep.add_argument("--engine", choices=("fmu", "batch"), default="fmu",
                        help="fmu: each run through quad.fmu (fmpy); batch: the vectorised core")
     sweep.add_argument("--stop-time", type=float, help="override the scenario's stop time (s)")
-    sweep.add_argument("--timeout", type=float, help="wall-clock limit per FMU run (s): slower runs fail")
+    sweep.add_argument("--timeout", type=float, help="wall-clock limit per run (s; per chunk for --engine batch): "
+                                                      "slower runs are stopped, even inside one FMU step, and fail")
     sweep.add_argument("--chunk", type=int, help="runs per task for --engine batch")
     sweep.add_argument("--output", required=True, help="results file: .parquet or .csv, one row per run")
     sweep.add_argument("--plot", help="summary PNG (default: next to --output, NAME.png)")
@@ -76,7 +80,7 @@ def guarded(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Nam
 
         try:
             return func(args)
-        except (UsageError, ScenarioError, DesignError, OSError) as error:  # OSError: also ConnectionError
+        except (UsageError, ScenarioError, DesignError, OSError, ValueError) as error:  # OSError: also ConnectionError
             print(f"quadfmu {args.command}: error: {error}", file=sys.stderr)
             return USAGE_ERROR
 
@@ -96,7 +100,40 @@ def _fmu(args: argparse.Namespace) -> Path | None:
     with zipfile.ZipFile(path) as archive:
         if "modelDescription.xml" not in archive.namelist():
             raise UsageError(f"--fmu {args.fmu!r}: not an FMU (no modelDescription.xml in the zip file)")
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as error:  # noqa: BLE001 - fmpy raises whatever its XML parser does
+        raise UsageError(f"--fmu {args.fmu!r}: unreadable modelDescription.xml: {error}") from None
+    if md.coSimulation is None:
+        raise UsageError(f"--fmu {args.fmu!r}: not a Co-Simulation FMU")
     return path
+
+
+INTERRUPTED = 130
+
+
+@contextlib.contextmanager
+def _interruptible():
+    """Ctrl-C sets a flag the run checks between steps, instead of raising KeyboardInterrupt
+    wherever the interpreter is (inside the FMU's doStep that is fmi2Fatal from pythonfmu).
+    Yields the flag: a list, true once interrupted. A second Ctrl-C interrupts at once."""
+    flag: list[bool] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def stop(signum, frame):
+        if flag:
+            raise KeyboardInterrupt
+        flag.append(True)
+
+    previous = signal.signal(signal.SIGINT, stop)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _scenarios(names: list[str]):
@@ -118,11 +155,18 @@ def _run(args) -> int:
         value = getattr(args, option)
         if value and Path(value).is_dir():
             raise UsageError(f"--{option} {value!r} is a folder; give a file name")
-    try:
-        outcome = run_scenario(scenario, fmu=_fmu(args))
-    except RunError as error:
-        print(f"{scenario.name}: run failed: {error}", file=sys.stderr)
-        return 1
+    fmu = _fmu(args)
+    with _interruptible() as interrupted:
+        try:
+            outcome = run_scenario(scenario, fmu=fmu, step_finished=lambda *_: not interrupted)
+        except RunError as error:
+            if interrupted and error.result is not None and args.output:
+                print(f"wrote {write_result(error.result, args.output)} ({len(error.result)} samples)")
+            if interrupted:
+                print(f"{scenario.name}: interrupted at t = {error.time:.6g} s", file=sys.stderr)
+                return INTERRUPTED
+            print(f"{scenario.name}: run failed: {error}", file=sys.stderr)
+            return 1
     print(outcome.check)
     print(f"({len(outcome.result)} samples, {outcome.wall_time:.2f} s)")
     if args.output:

@@ -47,10 +47,12 @@ class LogMessage:
 class RunError(RuntimeError):
     """A simulation did not reach its stop time; carries the FMU's logged reason."""
 
-    def __init__(self, message: str, messages: tuple[LogMessage, ...] = (), time: float = math.nan) -> None:
+    def __init__(self, message: str, messages: tuple[LogMessage, ...] = (), time: float = math.nan,
+                 result: np.ndarray | None = None) -> None:
         super().__init__(message)
         self.messages = messages
         self.time = time
+        self.result = result  # what was computed up to `time`, when known
 
 
 class _ProcessLogger:
@@ -201,8 +203,8 @@ class FmuHost:
                 pass
 
     def simulate(self, start_values: dict, inputs: np.ndarray | None, stop_time: float, output_interval: float,
-                 output: list[str] | None = None,
-                 timeout: float | None = None) -> tuple[np.ndarray, tuple[LogMessage, ...]]:
+                 output: list[str] | None = None, timeout: float | None = None,
+                 step_finished=None) -> tuple[np.ndarray, tuple[LogMessage, ...]]:
         """Run once; returns (result, log messages). Raises RunError when the stop time is not reached."""
         with _RUN_LOCK:
             logger = process_logger()
@@ -216,6 +218,7 @@ class FmuHost:
                     self.unzipdir, model_description=self.model_description, fmu_instance=slave,
                     start_values=dict(start_values), input=inputs, stop_time=stop_time,
                     output_interval=output_interval, output=output, timeout=timeout, debug_logging=True,
+                    step_finished=step_finished,
                 )
             except FMICallException as error:
                 messages = logger.take()
@@ -234,5 +237,5 @@ class FmuHost:
             if not reason and timeout is not None:
                 reason = f"timed out after {timeout:g} s"
             raise RunError(f"stopped at t = {reached:.6g} s of {stop_time:g} s: {reason or 'no reason logged'}",
-                           messages, reached)
+                           messages, reached, result)
         return result, messages

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from fmpy.util import read_csv, write_csv
 
-from .spec import SCENARIO_DIR, Scenario
+from .spec import NAME_PATTERN, SCENARIO_DIR, Scenario
 
 REFERENCE_DIR = SCENARIO_DIR / "references"
 REFERENCE_VARIABLES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi",
@@ -20,8 +20,12 @@ REFERENCE_VARIABLES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "
 
 
 def reference_path(scenario: Scenario | str) -> Path:
+    """REFERENCE_DIR/NAME_ref.csv; ValueError for a name that would put it anywhere else."""
     name = scenario if isinstance(scenario, str) else scenario.name
-    return REFERENCE_DIR / f"{name}_ref.csv"
+    path = REFERENCE_DIR / f"{name}_ref.csv"
+    if path.parent != REFERENCE_DIR or not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise ValueError(f"scenario name {name!r} cannot name a reference file in {REFERENCE_DIR}")
+    return path
 
 
 def write_reference(result: np.ndarray, scenario: Scenario, path: str | Path | None = None) -> Path:

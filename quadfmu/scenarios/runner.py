@@ -33,10 +33,12 @@ def default_fmu(announce=print) -> Path:
 
 
 def run_scenario(scenario: Scenario | str | Path, fmu: str | Path | None = None, overrides: dict | None = None,
-                 timeout: float | None = None) -> RunOutcome:
+                 timeout: float | None = None, step_finished=None) -> RunOutcome:
     """Simulate a scenario with fmpy (all FMU outputs recorded) and evaluate its check.
 
-    Raises RunError (with the FMU's logged reason) when the run stops before its stop time.
+    step_finished(time, recorder) -> bool: fmpy's callback after each step; False stops the run.
+    Raises RunError (with the FMU's logged reason, and what was computed) when the run stops
+    before its stop time.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -46,7 +48,7 @@ def run_scenario(scenario: Scenario | str | Path, fmu: str | Path | None = None,
     host = host_for(fmu)
     t0 = _time.perf_counter()
     result, messages = host.simulate(scenario.start_values, scenario.input_signals(), scenario.stop_time,
-                                     scenario.output_interval, timeout=timeout)
+                                     scenario.output_interval, timeout=timeout, step_finished=step_finished)
     wall = _time.perf_counter() - t0
     return RunOutcome(scenario, result, check(result, scenario), messages, wall)
 

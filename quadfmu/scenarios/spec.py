@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -45,6 +46,12 @@ METRICS = {
     "settling_time": "time after `from` until all |variables| stay within `tolerance`",
 }
 INTERPOLATIONS = ("hold", "linear")
+# Limits (docs/robustness.md): a run records at most MAX_SAMPLES rows (stop_time = 1e308 or a
+# tiny output interval would run forever and fill the memory); FMU Integers are 32-bit.
+MAX_SAMPLES = 1_000_000
+INT32 = (-(2**31), 2**31 - 1)
+# A scenario's name becomes file names (NAME.png, NAME_ref.csv): one plain path component.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 class ScenarioError(ValueError):
@@ -164,8 +171,9 @@ class Scenario:
         if not (math.isfinite(stop_time) and stop_time > 0):
             raise ScenarioError(self.source, "stop_time", f"must be a positive number, got {stop_time!r}")
         table = tuple(r for r in self.table if r["time"] <= stop_time)
-        return replace(self, stop_time=float(stop_time), output_interval=min(self.output_interval, stop_time),
-                       table=table)
+        interval = min(self.output_interval, stop_time)
+        _bounded_samples(self.source, stop_time, interval, "stop_time")
+        return replace(self, stop_time=float(stop_time), output_interval=interval, table=table)
 
 
 # --- loading ----------------------------------------------------------------------------
@@ -212,10 +220,14 @@ def parse_scenario(data: dict, source: str | Path = "<scenario>") -> Scenario:
     _keys(src, "scenario", head, required=("name", "description", "stop_time", "output_interval"),
           optional=("paper",))
     name = _string(src, "scenario.name", head["name"])
+    if not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise ScenarioError(src, "scenario.name", f"{name!r} must be letters, digits, '_', '-' or '.' (at most 64, "
+                                                  "no '..'): it names the scenario's files")
     stop_time = _positive(src, "scenario.stop_time", head["stop_time"])
     output_interval = _positive(src, "scenario.output_interval", head["output_interval"])
     if output_interval > stop_time:
         raise ScenarioError(src, "scenario.output_interval", f"{output_interval} is longer than stop_time {stop_time}")
+    _bounded_samples(src, stop_time, output_interval)
 
     start_values = {}
     for key, value in _table(src, "start_values", data.get("start_values", {})).items():
@@ -376,6 +388,8 @@ def _typed(src: str, where: str, var: Var, value):
             value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ScenarioError(src, where, f"wrong type: Integer {var.name} needs an integer, got {value!r}")
+        if not INT32[0] <= value <= INT32[1]:
+            raise ScenarioError(src, where, f"Integer {var.name} = {value} is outside the FMU's 32-bit range")
         return value
     if var.type == "Boolean":
         if not isinstance(value, bool):
@@ -391,6 +405,13 @@ def _number(src: str, where: str, value, what: str = "a number") -> float:
     if not math.isfinite(value):
         raise ScenarioError(src, where, f"must be finite, got {value!r}")
     return value
+
+
+def _bounded_samples(src: str, stop_time: float, output_interval: float, where: str = "scenario") -> None:
+    samples = stop_time / output_interval
+    if samples > MAX_SAMPLES:
+        raise ScenarioError(src, where, f"stop_time {stop_time:g} s / output_interval {output_interval:g} s = "
+                                        f"{samples:.3g} samples; at most {MAX_SAMPLES} per run")
 
 
 def _positive(src: str, where: str, value) -> float:

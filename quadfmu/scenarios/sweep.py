@@ -10,6 +10,11 @@ Engines:
 Without a scheduler address a LocalCluster of worker processes is started (and shut down).
 Every run gives one row (records.py); a run that fails, or whose task dies, gives a failed
 row with the reason.
+
+timeout: fmpy checks it between steps only, and a single doStep may be long (up to the FMU's
+limit of a million internal steps). So with a timeout each task computes in a forked child
+process that is killed KILL_GRACE s after the limit, for both engines; its runs are recorded as
+failed. The batch engine's limit applies to a whole chunk (its runs advance together).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from .spec import Scenario, ScenarioError
 
 ENGINES = ("fmu", "batch")
 DEFAULT_CHUNK = 512  # runs per batch task: ~50 MB of recorded states at 1000 samples
+KILL_GRACE = 1.0  # s after the timeout before a task still computing is killed
 
 
 @dataclass
@@ -60,9 +66,18 @@ def fmu_task(fmu_bytes: bytes, digest: str, scenario: Scenario, index: int, over
     try:
         spec = scenario.with_overrides(overrides, source="--vary")
         host = host_for_bytes(fmu_bytes, digest)
-        result, _ = host.simulate(spec.start_values, spec.input_signals(), spec.stop_time, spec.output_interval,
-                                  timeout=timeout)
-        return ok_row(index, overrides, result, spec, "fmu", _time.perf_counter() - t0)
+
+        def simulate():
+            result, _ = host.simulate(spec.start_values, spec.input_signals(), spec.stop_time, spec.output_interval,
+                                      timeout=timeout)
+            return ok_row(index, overrides, result, spec, "fmu", _time.perf_counter() - t0)
+
+        if timeout is None:
+            return simulate()
+        try:
+            return killable(simulate, timeout + KILL_GRACE)
+        except TimeoutError:
+            return failed_row(index, overrides, "fmu", _killed(timeout), _time.perf_counter() - t0)
     except RunError as error:
         return failed_row(index, overrides, "fmu", str(error), _time.perf_counter() - t0, error.time)
     except ScenarioError as error:
@@ -72,14 +87,70 @@ def fmu_task(fmu_bytes: bytes, digest: str, scenario: Scenario, index: int, over
         return failed_row(index, overrides, "fmu", f"unexpected error: {detail}", _time.perf_counter() - t0)
 
 
-def batch_task(scenario: Scenario, runs: list[tuple[int, dict]]) -> list[dict]:
+def batch_task(scenario: Scenario, runs: list[tuple[int, dict]], timeout: float | None = None) -> list[dict]:
     from .batch_engine import run_batch
 
     try:
-        return run_batch(scenario, runs)
+        if timeout is None:
+            return run_batch(scenario, runs)
+        t0 = _time.perf_counter()
+        try:
+            return killable(lambda: run_batch(scenario, runs), timeout + KILL_GRACE)
+        except TimeoutError:
+            return [failed_row(i, o, "batch", _killed(timeout), _time.perf_counter() - t0) for i, o in runs]
     except Exception as error:  # noqa: BLE001
         detail = traceback.format_exception_only(type(error), error)[-1].strip()
         return [failed_row(i, o, "batch", f"unexpected error: {detail}") for i, o in runs]
+
+
+def _killed(timeout: float) -> str:
+    return f"timed out after {timeout:g} s (killed while computing, e.g. inside one long FMU step)"
+
+
+def killable(compute: Callable[[], object], limit: float) -> object:
+    """compute() in a forked child process, its value returned; TimeoutError when the child has
+    not answered within `limit` s (it is killed), ChildProcessError when it died or failed.
+
+    os.fork, not multiprocessing: Dask's worker processes are daemonic, and multiprocessing
+    refuses children of daemonic processes. The child only computes, pickles and exits.
+    """
+    import os
+    import pickle
+    import select
+    import signal
+
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child
+        status = 0
+        try:
+            os.close(read_end)
+            data = pickle.dumps(compute())
+            with os.fdopen(write_end, "wb") as out:
+                out.write(data)
+        except BaseException:  # noqa: BLE001 - the parent reports a child that says nothing
+            status = 1
+        finally:
+            os._exit(status)  # no atexit handlers, no cleanup of the parent's objects
+    os.close(write_end)
+    chunks, deadline = [], _time.monotonic() + limit
+    try:
+        while True:
+            left = deadline - _time.monotonic()
+            if left <= 0 or not select.select([read_end], [], [], left)[0]:
+                os.kill(pid, signal.SIGKILL)
+                raise TimeoutError(f"no answer within {limit:g} s")
+            chunk = os.read(read_end, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(read_end)
+        os.waitpid(pid, 0)
+    try:
+        return pickle.loads(b"".join(chunks))
+    except Exception:  # noqa: BLE001 - the child died before writing everything
+        raise ChildProcessError("the run's process died before it answered") from None
 
 
 # --- client side ---------------------------------------------------------------------------
@@ -156,7 +227,7 @@ def _submit(client, scenario, runs, engine, fmu, n_workers, chunk, timeout) -> d
                 for i, o in indexed}
     size = chunk or max(1, min(DEFAULT_CHUNK, math.ceil(len(runs) / n_workers)))
     chunks = [indexed[k:k + size] for k in range(0, len(indexed), size)]
-    return {client.submit(batch_task, scenario, c, pure=False): c for c in chunks}
+    return {client.submit(batch_task, scenario, c, timeout, pure=False): c for c in chunks}
 
 
 def _gather(futures: dict, total: int, engine, progress, on_row, deadline) -> list[dict]:
