@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spec import INPUTS, PARAMETERS, VARIABLES, Scenario, ScenarioError
+from .spec import INPUTS, INT32, PARAMETERS, VARIABLES, Scenario, ScenarioError
 
 DEFAULT_POINTS = 5
 MAX_RUNS = 1_000_000
@@ -80,6 +80,8 @@ def parse_vary(text: str, scenario: Scenario | None = None) -> Vary:
         if not (lo.is_integer() and hi.is_integer()) or not np.allclose(values, np.round(values)):
             raise DesignError(f"--vary {text!r}: {name} is an Integer; LO, HI and the N grid points must be whole "
                               f"numbers (e.g. {name}={int(lo)}:{int(hi)}:{int(hi - lo) + 1})")
+        if not (INT32[0] <= lo and hi <= INT32[1]):
+            raise DesignError(f"--vary {text!r}: {name} is an FMU Integer; LO and HI must fit its 32-bit range")
     if scenario is not None and name in scenario.table_inputs:
         raise DesignError(f"--vary {text!r}: {name} is a table input of scenario '{scenario.name}'; "
                           "only parameters and constant inputs can be varied")
