@@ -302,7 +302,7 @@ def _check(src: str, where: str, item: dict, stop_time: float) -> CheckSpec:
     _keys(src, where, item, required=("metric",),
           optional=("variable", "variables", "from", "to", "tolerance", "min", "max", "label"))
     metric = item["metric"]
-    if metric not in METRICS:
+    if not isinstance(metric, str) or metric not in METRICS:
         hint = difflib.get_close_matches(str(metric), METRICS, n=1)
         raise ScenarioError(src, f"{where}.metric", f"unknown metric {metric!r}"
                             + (f"; did you mean '{hint[0]}'?" if hint else "") + f" (one of {', '.join(METRICS)})")
