@@ -197,7 +197,8 @@ def test_any_mavlink_messages_get_answers_and_only_sane_fmu_commands(batch):
             ap.handle(m, t, t)
         out = ap.take_outgoing()
         for m in received:
-            if m.get_type() in ("COMMAND_LONG", "COMMAND_INT") and m.target_system == 1 and m.target_component in (0, 1):
+            addressed = m.get_type() in ("COMMAND_LONG", "COMMAND_INT") and m.target_system == 1
+            if addressed and m.target_component in (0, 1):
                 acks = [a for a in out if a.get_type() == "COMMAND_ACK" and a.command == m.command]
                 assert len(acks) == 1, (m, out)  # exactly one answer
         command = ap.update(state, t, t)
