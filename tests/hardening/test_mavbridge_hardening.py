@@ -58,19 +58,27 @@ def _max_gap(gcs, mtype: str, t0: float, t1: float) -> float:
     return max(b - a for a, b in zip(times, times[1:]))
 
 
+REQUEST = pack(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+
+
 @pytest.mark.slow
 def test_a_burst_of_big_datagrams_does_not_silence_telemetry(flying):
-    """20 datagrams of 30 kB (MAVLink magic bytes throughout) used to silence telemetry for > 3 s."""
-    hostile = [b"\xfe\x00" * 15_000, b"\xfd" * 30_000, HEARTBEAT * 1400, bytes(30_000)]
+    """20 datagrams of 64 kB (magic bytes throughout, or packed requests) used to stop telemetry
+    for seconds: each cost the bridge 0.1 s or more, and the time was never made up."""
+    hostile = [b"\xfe\x00" * 32_000, REQUEST * (64_000 // len(REQUEST))]
     with flying(speed=1.0) as (_bridge, gcs):
         gcs.spin(0.5)
         t0 = time.monotonic()
         for i in range(20):
             gcs.send_raw(hostile[i % len(hostile)])
-        gcs.spin(2.0)
+            gcs.spin(0.01)  # the bridge reads each before the next (the kernel would drop a burst)
+        gcs.spin(1.0)
         t1 = time.monotonic()
     gap = _max_gap(gcs, "ATTITUDE", t0, t1)
-    assert gap < 1.0, f"ATTITUDE stopped for {gap:.2f} s"  # 50 Hz: a normal gap is 0.02 s
+    sent = sum(1 for t, m in gcs.log if t0 <= t <= t1 and m.get_type() == "ATTITUDE")
+    assert gap < 0.5, f"ATTITUDE stopped for {gap:.2f} s"  # 50 Hz: a normal gap is 0.02 s
+    assert sent > 0.7 * 50 * (t1 - t0)  # and the rate held up
 
 
 # --- class 5: PARAM_SET plausibility and type -----------------------------------------------------
