@@ -55,20 +55,28 @@ def _logger(env, instance_name, status, category, message) -> None:
         pass
 
 
+_THUNK = fmi2CallbackLoggerTYPE(_logger)
+
+
 def _make_callbacks():
     from fmpy import calloc, free
 
     cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(_logger)
     cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    return cb
+
+
+def _point_proxy(cb) -> None:
+    """Point fmpy's process-wide logger proxy at _logger (again: another fmpy user in this
+    process may have pointed it elsewhere since, and the reasons of failed steps would be lost)."""
+    cb.logger = _THUNK
     try:
         from fmpy.logging import addLoggerProxy
 
         addLoggerProxy(byref(cb))
     except Exception:  # noqa: BLE001 - without the proxy messages are merely unformatted
         pass
-    return cb
 
 
 _CALLBACKS = None
@@ -78,6 +86,7 @@ def _callbacks():
     global _CALLBACKS
     if _CALLBACKS is None:
         _CALLBACKS = _make_callbacks()
+    _point_proxy(_CALLBACKS)
     return _CALLBACKS
 
 
