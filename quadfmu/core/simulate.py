@@ -14,15 +14,17 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import dynamics_el, dynamics_quat
+from .aero import air_enabled  # air (issue 13)
 from .attitude_pid import attitude_control
 from .backend import ARRAY
-from .errors import ParameterError
+from .errors import InputError, ParameterError
 from .ground import rest_on_ground_el, rest_on_ground_quaternion
 from .integrators import euler_kernel, rk4_kernel
 from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_wrench
 from .states import el_to_quaternion_state, quaternion_to_el_state
+from .turbulence import BatchTurbulence, coefficients, gust, turbulence_enabled  # air (issue 13)
 from .vehicle import InitialConditions, Inputs, Vehicle
 
 
@@ -51,20 +53,27 @@ def simulate(params: Params, initial: InitialConditions, inputs: Inputs | Callab
     return record
 
 
+# Parameters that select code paths rather than numbers: one value for the whole batch.
+_UNIFORM = ("formulation", "integrator", "ground_contact", "h", "frame", "spin_direction", "motor_tau_up",
+            "motor_tau_down")
+
+
 def stack_params(params: Params | list[Params], n: int) -> SimpleNamespace:
     """One namespace whose numeric fields are arrays of length n (each Params validated)."""
     plist = params if isinstance(params, list) else [params] * n
     if len(plist) != n:
         raise ParameterError("params", len(plist), f"need {n} parameter sets")
-    for name in ("formulation", "integrator", "ground_contact", "h"):
+    for name in _UNIFORM:
         if len({getattr(q, name) for q in plist}) != 1:
             raise ParameterError(name, "varies", "must be the same for every vehicle of a batch")
+    if plist[0].motor_tau_up > 0.0 or plist[0].motor_tau_down > 0.0:
+        raise ParameterError("motor_tau_up", plist[0].motor_tau_up, "the batch path has no motor lag (use 0)")
     if plist[0].integrator not in (1, 3):
         raise ParameterError("integrator", plist[0].integrator, "the batch path supports 1 (Euler) and 3 (RK4)")
     out = {}
     for f in fields(Params):
         values = [getattr(q, f.name) for q in plist]
-        out[f.name] = values[0] if f.name in ("formulation", "integrator", "ground_contact", "h") \
+        out[f.name] = values[0] if f.name in _UNIFORM \
             else np.array(values, dtype=float)
     return SimpleNamespace(**out)
 
@@ -76,7 +85,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
 
     initial_el: shape (12, N), rows as dynamics_el.STATE_NAMES. inputs: dict with keys of
     Inputs' fields (mode, omega (4, N), eta_ref (3, N), thrust_ref, position_ref (3, N),
-    efficiency (4, N)); each value a scalar, a row or an (rows, N) array.
+    efficiency (4, N), wind (3, N)); each value a scalar, a row or an (rows, N) array.
     on_step: if given, called after every internal step as on_step(t, state) with the time
     reached and the states in the Euler-Lagrange layout (12 arrays of N), to record trajectories.
     """
@@ -89,6 +98,8 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     size = len(module.STATE_NAMES)
     kernel = rk4_kernel(size) if p.integrator == 3 else euler_kernel(size)
     u = _broadcast_inputs(inputs, n)
+    if (u["mode"] == 3).any():
+        raise InputError("mode", 3, "the batch path runs modes 0, 1 and 2 (motor commands need the FMU)")
     s = tuple(initial_el)
     if quaternion:
         s = el_to_quaternion_state(s, ARRAY)
@@ -101,6 +112,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     hold = u["mode"] == 2
     any_hold = bool(hold.any())
     t = 0.0
+    air = _batch_air(params, p, u, n)  # air (issue 13)
     for i in range(steps):
         h = p.h if i < steps - 1 else stop_time - t
         if abs(h - p.h) <= 1e-9 * p.h:
@@ -121,7 +133,9 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
             speeds, _, new_integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p, h, ARRAY)
             w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
             integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
-        wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b)
+        wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b, p.frame, p.spin_direction)
+        if air is not None:  # air (issue 13)
+            wrench = air(i, wrench, w)
         s = kernel(rhs, s, wrench, h)
         if quaternion:
             s = dynamics_quat.normalise(s, ARRAY)
@@ -147,3 +161,28 @@ def _broadcast_inputs(inputs: dict, n: int) -> dict:
             arr = arr.reshape(rows, -1) if arr.ndim else np.full((rows, 1), float(arr))
             out[f.name] = np.broadcast_to(arr, (rows, n))
     return out
+
+
+# --- air (issue 13) ---------------------------------------------------------------------------
+def _batch_air(params: Params | list[Params], p: SimpleNamespace, u: dict, n: int):
+    """None with the air off; else f(step, wrench, speeds) -> the air-aware rhs's u (see core.aero)."""
+    plist = params if isinstance(params, list) else [params] * n
+    turbulent = any(turbulence_enabled(q) for q in plist)
+    if not (air_enabled(p) or turbulent):
+        return None
+    wind = u["wind"]
+    turbulence = BatchTurbulence(p, [q.turbulence_seed for q in plist]) if turbulent else None
+    c = tuple(np.array(column) for column in zip(*(coefficients(q) for q in plist))) if turbulent else ()
+    drag_or_ground = air_enabled(p)
+
+    def air(step: int, wrench: tuple, speeds) -> tuple:
+        wx, wy, wz = wind
+        if turbulence is not None:
+            gx, gy, gz = gust(turbulence.states_at(step, c), p.turbulence_intensity, p.turbulence_intensity_z,
+                              wx, wy, ARRAY)
+            wx, wy, wz = wx + gx, wy + gy, wz + gz
+        if not drag_or_ground:
+            return wrench
+        return (*wrench, wx, wy, wz, speeds[0] + speeds[1] + speeds[2] + speeds[3])
+
+    return air
