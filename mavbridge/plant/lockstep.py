@@ -36,9 +36,10 @@ PLANT_OUTPUTS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "mag_x
                  "vy", "vz", "qw", "qx", "qy", "qz", "p", "q", "r", "phi", "theta", "psi")
 STALL_REPORT = 2.0  # s of wall time between "still waiting" messages
 BOOT_PACE = 1.0  # PX4's boot (before its first answer) runs at real time whatever the speed
-# A step may be taken this much wall time before its deadline: sleeping for each 0.8 ms frame
-# costs more than the frame, and absolute deadlines keep the average rate exact anyway.
-PACE_SLACK = 0.002  # s
+# A step may be taken this much wall time before its deadline: sleeping and waking for each
+# 0.8 ms frame costs more CPU than the frame itself, and absolute deadlines keep the average
+# rate exact anyway (a ground station sees at most this much jitter).
+PACE_SLACK = 0.010  # s
 
 
 @dataclass
@@ -112,7 +113,9 @@ class PlantVehicle:
         if p.speed == 0:
             return None
         deadline = p.deadline()
-        return None if now >= deadline - PACE_SLACK else deadline - PACE_SLACK
+        # Woken at the deadline itself, the loop then runs up to PACE_SLACK ahead: steps come in
+        # bursts of PACE_SLACK / step and the loop sleeps once a burst, not once a step.
+        return None if now >= deadline - PACE_SLACK else deadline
 
     @property
     def time(self) -> float:
