@@ -2,23 +2,34 @@
 semi-implicit Euler (the seed author's code), classic RK4, and adaptive Dormand-Prince RK45.
 
 Each takes a right-hand side f(state, wrench) with the wrench held over the step. The fixed-step
-kernels are unrolled per state size once, at import, so a step does no per-element Python loop.
+kernels are unrolled per state size once, at first use, so a step does no per-element Python
+loop. Their source is registered with linecache under a name like <quadfmu rk4_step n=12>, so a
+traceback through a kernel shows its lines (tests check each against a plain tableau loop).
 """
 
 from __future__ import annotations
 
+import linecache
 import math
 from functools import cache
 
 from .errors import DivergenceError
 
 
+def _compiled(name: str, n: int, source: str) -> object:
+    """Compile a generated kernel; its source goes to linecache so tracebacks can show it."""
+    filename = f"<quadfmu {name} n={n}>"
+    lines = [line + "\n" for line in source.splitlines()]
+    linecache.cache[filename] = (len(source), None, lines, filename)  # mtime None: checkcache keeps it
+    namespace: dict = {}
+    exec(compile(source, filename, "exec"), namespace)  # noqa: S102 - generated from the templates here
+    return namespace[name]
+
+
 def _unrolled(name: str, n: int, body: list[str]) -> object:
     """Compile one fixed-step kernel for states of n entries from the lines in body."""
     src = [f"def {name}(f, y, u, h):"] + ["    " + line for line in body]
-    namespace: dict = {}
-    exec("\n".join(src), namespace)  # noqa: S102 - generated from the fixed templates below
-    return namespace[name]
+    return _compiled(name, n, "\n".join(src))
 
 
 def _names(prefix: str, n: int) -> str:
@@ -113,9 +124,7 @@ def dopri_kernel(n: int):
         f"abs(h * ({error[i]})) / (atol + rtol * max(abs(y{i}), abs(n{i})))" for i in range(n)) + "))")
     body.append(f"return y_new, ({_names('k7_', n)},), scale")
     src = ["def dopri_try(f, y, u, h, k1, rtol, atol):"] + ["    " + line for line in body]
-    namespace: dict = {}
-    exec("\n".join(src), namespace)  # noqa: S102 - generated from the Butcher tableau above
-    return namespace["dopri_try"]
+    return _compiled("dopri_try", n, "\n".join(src))
 
 
 def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=100000):
