@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+from .codes import Formulation, Integrator
 from .errors import ParameterError
 
 # Below this |cos(theta)| the Euler-Lagrange equations are refused: W is singular at
@@ -12,8 +13,8 @@ from .errors import ParameterError
 # singularity) is where round-off in eta_ddot reaches about 1e-10 relative.
 SINGULARITY_COS = 1e-3
 
-FORMULATIONS = {1: "euler_lagrange", 2: "quaternion"}
-INTEGRATORS = {1: "euler", 2: "semi_implicit_euler", 3: "rk4", 4: "rk45"}
+FORMULATIONS = {f.value: f.name.lower() for f in Formulation}
+INTEGRATORS = {i.value: i.name.lower() for i in Integrator}
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,8 @@ class Params:
     # Numerics
     h: float = 1e-3
     rtol: float = 1e-6
-    formulation: int = 1
-    integrator: int = 3
+    formulation: int = Formulation.EULER_LAGRANGE
+    integrator: int = Integrator.RK4
     ground_contact: bool = False
 
     def __post_init__(self) -> None:

@@ -16,13 +16,14 @@ import numpy as np
 from . import dynamics_el, dynamics_quat
 from .attitude_pid import attitude_control
 from .backend import ARRAY
+from .codes import Formulation, Integrator, Mode
 from .errors import ParameterError
 from .ground import rest_on_ground_el, rest_on_ground_quaternion
 from .integrators import euler_kernel, rk4_kernel
 from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_wrench
-from .states import el_to_quaternion_state, quaternion_to_el_state
+from .states import EULER, EULER_RATES, POSITION, VELOCITY, el_to_quaternion_state, quaternion_to_el_state
 from .vehicle import InitialConditions, Inputs, Vehicle
 
 
@@ -59,7 +60,7 @@ def stack_params(params: Params | list[Params], n: int) -> SimpleNamespace:
     for name in ("formulation", "integrator", "ground_contact", "h"):
         if len({getattr(q, name) for q in plist}) != 1:
             raise ParameterError(name, "varies", "must be the same for every vehicle of a batch")
-    if plist[0].integrator not in (1, 3):
+    if plist[0].integrator not in (Integrator.EULER, Integrator.RK4):
         raise ParameterError("integrator", plist[0].integrator, "the batch path supports 1 (Euler) and 3 (RK4)")
     out = {}
     for f in fields(Params):
@@ -83,11 +84,11 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     initial_el = np.asarray(initial_el, dtype=float)
     n = initial_el.shape[1]
     p = stack_params(params, n)
-    quaternion = p.formulation == 2
+    quaternion = p.formulation == Formulation.QUATERNION
     module = dynamics_quat if quaternion else dynamics_el
     rhs = module.make_rhs(p, ARRAY)
     size = len(module.STATE_NAMES)
-    kernel = rk4_kernel(size) if p.integrator == 3 else euler_kernel(size)
+    kernel = rk4_kernel(size) if p.integrator == Integrator.RK4 else euler_kernel(size)
     u = _broadcast_inputs(inputs, n)
     s = tuple(initial_el)
     if quaternion:
@@ -98,7 +99,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     integral = (np.zeros(n), np.zeros(n), np.zeros(n))
     control_start = np.broadcast_to(np.asarray(control_start_time, dtype=float), (n,))
     steps = max(1, math.ceil(stop_time / p.h - 1e-9))
-    hold = u["mode"] == 2
+    hold = u["mode"] == Mode.POSITION
     any_hold = bool(hold.any())
     t = 0.0
     for i in range(steps):
@@ -107,15 +108,15 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
             h = p.h
         el = quaternion_to_el_state(s, ARRAY) if quaternion else s
         *open_speeds, _ = clamp_rotor_speeds(*u["omega"], p.omega_max, ARRAY)
-        open_loop = (u["mode"] == 0) | (t < control_start)
+        open_loop = (u["mode"] == Mode.ROTOR_SPEEDS) | (t < control_start)
         if open_loop.all():  # nobody's controller is on: skip computing it
             w = open_speeds
         else:
-            eta, eta_dot = el[6:9], el[9:12]
+            eta, eta_dot = el[EULER], el[EULER_RATES]
             eta_ref, thrust_ref = u["eta_ref"], u["thrust_ref"]
             if any_hold:
-                phi_pos, theta_pos, thrust_pos = position_setpoints(el[0:3], el[3:6], eta, u["position_ref"], p,
-                                                                    ARRAY)
+                phi_pos, theta_pos, thrust_pos = position_setpoints(el[POSITION], el[VELOCITY], eta,
+                                                                    u["position_ref"], p, ARRAY)
                 eta_ref = (np.where(hold, phi_pos, eta_ref[0]), np.where(hold, theta_pos, eta_ref[1]), eta_ref[2])
                 thrust_ref = np.where(hold, thrust_pos, thrust_ref)
             speeds, _, new_integral, _ = attitude_control(eta, eta_dot, eta_ref, thrust_ref, integral, p, h, ARRAY)

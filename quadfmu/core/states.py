@@ -1,9 +1,19 @@
-"""State conversions between the Euler-Lagrange and quaternion layouts."""
+"""State layouts (named slices) and conversions between the Euler-Lagrange and quaternion ones."""
 
 from __future__ import annotations
 
 from .backend import SCALAR
 from .frames import body_rates, euler_from_quaternion, euler_rates, quaternion_from_euler
+
+# Both layouts: position and velocity (ENU) first.
+POSITION = slice(0, 3)
+VELOCITY = slice(3, 6)
+# Euler-Lagrange layout (12): ZYX Euler angles and their rates.
+EULER = slice(6, 9)
+EULER_RATES = slice(9, 12)
+# Quaternion layout (13): qw qx qy qz (body -> inertial) and body rates p q r (FLU).
+QUATERNION = slice(6, 10)
+BODY_RATES = slice(10, 13)
 
 
 def el_to_quaternion_state(s, xm=SCALAR):

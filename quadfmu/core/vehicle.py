@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from . import dynamics_el, dynamics_quat
 from .attitude_pid import attitude_control
+from .codes import Formulation, Integrator, Mode
 from .errors import DivergenceError, InputError, SingularityError
 from .frames import (
     body_rates,
@@ -27,9 +28,17 @@ from .integrators import euler_kernel, rk4_kernel, rk45_advance, semi_implicit_e
 from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
-from .states import el_to_quaternion_state, quaternion_to_el_state
+from .states import (
+    BODY_RATES,
+    EULER,
+    EULER_RATES,
+    POSITION,
+    VELOCITY,
+    el_to_quaternion_state,
+    quaternion_to_el_state,
+)
 
-MODES = (0, 1, 2)
+MODES = (Mode.ROTOR_SPEEDS, Mode.ATTITUDE, Mode.POSITION)
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
@@ -40,7 +49,7 @@ MAX_RATE = 1e4
 class Inputs:
     """The FMU's inputs (interface.md), grouped."""
 
-    mode: int = 1
+    mode: int = Mode.ATTITUDE
     omega: tuple = (0.0, 0.0, 0.0, 0.0)
     eta_ref: tuple = (0.0, 0.0, 0.0)
     thrust_ref: float = 0.0
@@ -95,12 +104,12 @@ class Vehicle:
 
     def __post_init__(self) -> None:
         p = self.params
-        self.quaternion = p.formulation == 2
+        self.quaternion = p.formulation == Formulation.QUATERNION
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(p)
         self._slots = (module.VELOCITY_SLOTS, module.POSITION_SLOTS)
         n = len(module.STATE_NAMES)
-        self._fixed_step = {1: euler_kernel(n), 3: rk4_kernel(n)}.get(p.integrator)
+        self._fixed_step = {Integrator.EULER: euler_kernel(n), Integrator.RK4: rk4_kernel(n)}.get(p.integrator)
         for name, value in (("control_start_time", self.control_start_time), ("start_time", self.start_time)):
             if not math.isfinite(value):
                 raise InputError(name, value)
@@ -182,10 +191,10 @@ class Vehicle:
         saturated = False
         self._open_loop = None
         while end - self.t > slack:
-            open_loop = inputs.mode == 0 or self.t < self.control_start_time - slack
-            if p.integrator == 4 and open_loop:
+            open_loop = inputs.mode == Mode.ROTOR_SPEEDS or self.t < self.control_start_time - slack
+            if p.integrator == Integrator.RK45 and open_loop:
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
-                target = end if inputs.mode == 0 else min(end, self.control_start_time)
+                target = end if inputs.mode == Mode.ROTOR_SPEEDS else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
                 self.t = target
                 self.steps = int((self.t - self.start_time) / h + 1e-9)
@@ -211,7 +220,7 @@ class Vehicle:
 
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
-        if inputs.mode == 0 or self.t < self.control_start_time - 1e-9 * p.h:
+        if inputs.mode == Mode.ROTOR_SPEEDS or self.t < self.control_start_time - 1e-9 * p.h:
             # Open loop: the command depends on the inputs only, so once per advance() call.
             command = self._open_loop
             if command is None:
@@ -231,7 +240,7 @@ class Vehicle:
         s = self.state
         if self._fixed_step is not None:
             s = self._fixed_step(self._rhs, s, wrench, h)
-        elif p.integrator == 2:
+        elif p.integrator == Integrator.SEMI_IMPLICIT_EULER:
             s = semi_implicit_euler_step(self._rhs, s, wrench, h, *self._slots)
         elif h > 0.0:
             s, self.rk45_h, _, _ = rk45_advance(self._rhs, s, wrench, h, self.rk45_h, p.h, p.rtol)
@@ -256,9 +265,9 @@ class Vehicle:
     def _control(self, inputs: Inputs, h: float):
         p = self.params
         s = self.euler_state()
-        eta, eta_dot = s[6:9], s[9:12]
-        if inputs.mode == 2:
-            phi_ref, theta_ref, thrust = position_setpoints(s[0:3], s[3:6], eta, inputs.position_ref, p)
+        eta, eta_dot = s[EULER], s[EULER_RATES]
+        if inputs.mode == Mode.POSITION:
+            phi_ref, theta_ref, thrust = position_setpoints(s[POSITION], s[VELOCITY], eta, inputs.position_ref, p)
             eta_ref = (phi_ref, theta_ref, inputs.eta_ref[2])
         else:
             eta_ref, thrust = inputs.eta_ref, inputs.thrust_ref
@@ -273,10 +282,10 @@ class Vehicle:
         s = self.state if s is None else s
         if not all(math.isfinite(v) for v in s):
             raise DivergenceError(f"numerical divergence: state is not finite at t = {self.t:.6g}: {s}")
-        if max(abs(v) for v in s[0:3]) > MAX_POSITION or max(abs(v) for v in s[3:6]) > MAX_SPEED:
+        if max(abs(v) for v in s[POSITION]) > MAX_POSITION or max(abs(v) for v in s[VELOCITY]) > MAX_SPEED:
             raise DivergenceError(f"numerical divergence: position or velocity beyond plausible bounds at "
                                   f"t = {self.t:.6g}")
-        rates = s[10:13] if self.quaternion else s[9:12]
+        rates = s[BODY_RATES] if self.quaternion else s[EULER_RATES]
         if max(abs(v) for v in rates) > MAX_RATE:
             raise DivergenceError(f"numerical divergence: angular rate beyond {MAX_RATE} rad/s at t = {self.t:.6g}")
 
