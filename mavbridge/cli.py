@@ -120,6 +120,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_duration, help="stop after this much simulation time (s)")
     p.add_argument("--stats-json", type=Path, help="write run statistics (real-time factor, jitter, CPU) here at exit")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="debug messages too: why each dropped or rejected message was dropped, with its traceback")
     return p
 
 
@@ -130,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         args.sysid = 1 + args.first_instance
     if args.sysid + args.instances - 1 > 254:
         parser.error(f"sysid {args.sysid} with {args.instances} instances goes beyond system id 254")
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="mavbridge: %(message)s",
+    level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
+    logging.basicConfig(level=level, format="mavbridge: %(message)s",
                         stream=sys.stderr)
     from .bridge import Bridge, BridgeOptions
 

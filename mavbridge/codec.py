@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import logging
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, fields
 
 from .dialect import mavlink as M
+
+log = logging.getLogger(__name__)
 
 MAGIC_V1, MAGIC_V2 = 0xFE, 0xFD
 HEADER_V1, HEADER_V2, CRC_LEN, SIGNATURE_LEN = 6, 10, 2, 13
@@ -158,6 +161,7 @@ class Decoder:
         try:
             msg = self.mav.decode(packet)
         except Exception:  # noqa: BLE001 - any decoding failure is just a bad packet
+            log.debug("undecodable packet dropped (%d bytes)", len(packet), exc_info=True)
             return False
         if isinstance(msg, M.MAVLink_unknown):
             self.counters.unknown += 1

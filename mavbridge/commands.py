@@ -9,6 +9,7 @@ DENIED; a failure while acting FAILED. NaN parameters mean
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import OrderedDict
 from collections.abc import Callable
@@ -16,6 +17,8 @@ from dataclasses import dataclass, field
 
 from . import modes, telemetry
 from .dialect import mavlink as M
+
+log = logging.getLogger(__name__)
 
 RETRY_WINDOW = 3.0  # s (link time)
 MAX_REMEMBERED = 64
@@ -104,6 +107,7 @@ class CommandService:
             try:
                 outcome = handler(cmd, now_sim)
             except Exception as error:  # noqa: BLE001 - a handler bug must still be answered
+                log.debug("command %d handler failed; answered MAV_RESULT_FAILED", cmd.command, exc_info=True)
                 outcome = Outcome(FAILED, text=f"command {cmd.command} failed: {error}")
             self.acted += 1
         self._ack(cmd, outcome.result)

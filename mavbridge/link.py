@@ -16,10 +16,13 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import logging
 import os
 import socket
 import time
 from dataclasses import dataclass
+
+log = logging.getLogger(__name__)
 
 LOOPBACK = "127.0.0.1"
 ANY = "0.0.0.0"
@@ -326,6 +329,7 @@ class MavutilLink(Link):
             self.sent += 1
         except Exception:  # noqa: BLE001 - a transport failure must not stop the simulation
             self.dropped += 1
+            log.debug("send failed; %d bytes dropped and counted", len(data), exc_info=True)
 
     def receive(self, budget: int) -> list[tuple[object, bytes]]:
         out = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 
@@ -249,6 +250,18 @@ def test_parser_survives_garbage_truncation_and_bit_flips():
     stream = Decoder()
     assert stream.stream(ping[:9]) == [] and [m.get_type() for m in stream.stream(ping[9:] + hb)] == [
         "COMMAND_LONG", "HEARTBEAT"]
+
+
+def test_a_dropped_packet_is_counted_and_logged_at_debug_with_its_traceback(caplog):
+    flipped = bytearray(wire(cmd_long(M.MAV_CMD_REQUEST_MESSAGE, 148)))
+    flipped[15] ^= 0x10  # the CRC no longer matches
+    d = Decoder()
+    with caplog.at_level(logging.DEBUG, logger="mavbridge"):
+        assert d.datagram(bytes(flipped)) == []
+    assert d.counters.bad >= 1
+    (record,) = [r for r in caplog.records if r.name == "mavbridge.codec"]
+    assert record.levelno == logging.DEBUG and record.exc_info is not None
+    assert "Traceback" in caplog.text
 
 
 def test_signing_rejects_unsigned_bad_and_replayed_and_cannot_be_locked_out():
