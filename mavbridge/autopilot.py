@@ -9,9 +9,12 @@ returned inputs and parameter changes, answers those with `parameters_applied`, 
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+
+from quadfmu.core.params import Params
 
 from . import failsafe, modes, telemetry
 from .commands import ACCEPTED, DENIED, CommandService, Outcome
@@ -29,6 +32,9 @@ from .setpoints import (
     sticks_from_manual_control,
     sticks_from_rc_override,
 )
+
+log = logging.getLogger(__name__)
+DEFAULTS = Params()  # quad.fmu's defaults, for parameters the FMU does not report
 
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -138,6 +144,7 @@ class Autopilot:
                 self.notify(M.MAV_SEVERITY_WARNING, f"setpoint rejected: {error}")
         except Exception:  # noqa: BLE001 - a bad message must never stop the vehicle
             self.counters["handler_errors"] += 1
+            log.debug("%s handler failed; message dropped and counted", msg.get_type(), exc_info=True)
 
     def update(self, state: dict, now_sim: float, now_link: float | None = None) -> FmuCommand:
         """The FMU outputs at `now_sim` -> the inputs for the step from `now_sim` on."""
@@ -176,6 +183,7 @@ class Autopilot:
                 self._out.append(telemetry.build(name, state, ctx))
             except Exception:  # noqa: BLE001 - one odd value must not stop the rest
                 self.counters["handler_errors"] += 1
+                log.debug("telemetry %s not built; skipped and counted", name, exc_info=True)
         return FmuCommand(inputs, self.params.take_fmu_changes())
 
     def parameters_applied(self, results: Iterable[ParamResult]) -> None:
@@ -294,8 +302,8 @@ class Autopilot:
     # ===== status ==============================================================================
     def limits(self) -> Limits:
         pv = self.params.fmu_value
-        max_thrust = 4.0 * pv("k", 2.98e-6) * pv("omega_max", 1000.0) ** 2
-        weight = pv("m", 0.468) * pv("g", 9.81)
+        max_thrust = 4.0 * pv("k", DEFAULTS.k) * pv("omega_max", DEFAULTS.omega_max) ** 2
+        weight = pv("m", DEFAULTS.m) * pv("g", DEFAULTS.g)
         v = self.params.value
         return Limits(max_thrust=max_thrust, hover_fraction=min(weight / max_thrust, 1.0),
                       tilt_max=math.radians(v("MPC_MAN_TILT_MAX")), yaw_rate_max=math.radians(v("MPC_MAN_Y_MAX")),
@@ -329,7 +337,8 @@ class Autopilot:
             time=self.now_sim, home=self.home, armed=self.armed, mode=self.mode, intended_mode=self.intended_mode,
             landed_state=self.landed_state(), system_status=self.system_status(), healthy=not self.fault,
             armable=not self.fault and bool(s["landed"]),
-            max_thrust=4.0 * pv("k", 2.98e-6) * pv("omega_max", 1000.0) ** 2, omega_max=pv("omega_max", 1000.0),
+            max_thrust=4.0 * pv("k", DEFAULTS.k) * pv("omega_max", DEFAULTS.omega_max) ** 2,
+            omega_max=pv("omega_max", DEFAULTS.omega_max),
             accel=self.accel, target=None if target is None else (target.x, target.y, target.z, target.psi),
             load=self.load, link=link)
 
@@ -405,7 +414,7 @@ class Autopilot:
         self._accept_setpoint(position_setpoint(msg, self.state or ZERO_STATE))
 
     def _on_actuator_target(self, msg) -> None:
-        self._accept_setpoint(rotor_setpoint(msg, self.params.fmu_value("omega_max", 1000.0)))
+        self._accept_setpoint(rotor_setpoint(msg, self.params.fmu_value("omega_max", DEFAULTS.omega_max)))
 
     def _on_manual_control(self, msg) -> None:
         self.sticks = sticks_from_manual_control(msg, self.sticks)

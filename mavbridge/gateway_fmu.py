@@ -16,10 +16,10 @@ from __future__ import annotations
 import socket
 
 from quadfmu.fmu.adapter import TableSlave
-from quadfmu.fmu.variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
 
 from .autopilot import Autopilot, AutopilotConfig
 from .codec import parse_signing_key
+from .gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
 from .geo import Home
 from .link import parse_endpoint
 from .params import FmuParameter, ParamResult

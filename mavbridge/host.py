@@ -1,108 +1,46 @@
 """Hosts quad.fmu with fmpy's FMU2Slave: start values, inputs, parameter changes, steps, outputs.
 
-The FMU is extracted once; its instance starts with ground contact on (landed, rotors stopped)
+A thin mavbridge layer over quadfmu.host (which owns the FMI logger and the instances' life):
+the FMU is extracted once; its instance starts with ground contact on (landed, rotors stopped)
 and facing north. Tunable parameter changes are validated with quadfmu.core.params before they
 reach the FMU, so a rejected PARAM_SET never upsets it. A failed step raises StepFailed with
-the reason the FMU logged (its log is on; messages are kept per instance).
+the reason the FMU logged (its log is on; messages are kept per instance name).
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import shutil
-from collections import deque
-from ctypes import byref
 from dataclasses import fields
 from pathlib import Path
 
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
 
 from quadfmu.core.errors import QuadError
 from quadfmu.core.params import Params
+from quadfmu.host import error_reason, free_instance, instantiate, process_logger
 
 from .params import FmuParameter, ParamResult
 from .setpoints import FMU_INPUTS
 
 _PARAMS_FIELDS = {f.name for f in fields(Params)}
-MAX_LOG = 64
 
 
 class StepFailed(RuntimeError):
     """doStep did not complete; the message is what the FMU logged."""
 
 
-# --- one set of FMI callbacks for the whole process --------------------------------------------
-# fmpy's native logger proxy keeps a single global pointer to the Python logger, so every
-# instance shares this one (kept alive for the life of the process) and messages are routed by
-# instance name.
-_LOGS: dict[str, deque] = {}
-
-
-def _logger(env, instance_name, status, category, message) -> None:
-    try:
-        name = instance_name.decode(errors="replace") if instance_name else ""
-        text = message.decode(errors="replace") if message else ""
-        _LOGS.setdefault(name, deque(maxlen=MAX_LOG)).append((int(status), text))
-    except Exception:  # noqa: BLE001 - never raise into C
-        pass
-
-
-def _make_callbacks():
-    from fmpy import calloc, free
-
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(_logger)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(byref(cb))
-    except Exception:  # noqa: BLE001 - without the proxy messages are merely unformatted
-        pass
-    return cb
-
-
-_CALLBACKS = None
-
-
-def _callbacks():
-    global _CALLBACKS
-    if _CALLBACKS is None:
-        _CALLBACKS = _make_callbacks()
-    return _CALLBACKS
-
-
 # --- finding quad.fmu ------------------------------------------------------------------------
 def default_fmu_path() -> Path:
-    """$QUADFMU_FMU, else a build of the installed quadfmu cached by its build tag, else ./quad.fmu."""
+    """$QUADFMU_FMU if set, else quad.fmu from the user cache (quadfmu.fmu.cache), built on first use."""
     env = os.environ.get("QUADFMU_FMU")
     if env:
         return Path(env)
-    try:
-        from quadfmu.fmu.build import build_quad, build_tag, quad_spec
+    from quadfmu.fmu.cache import cached_fmu
 
-        cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quadfmu"
-        path = cache / f"quad-{build_tag(quad_spec())}.fmu"
-        if not path.exists():
-            cache.mkdir(parents=True, exist_ok=True)
-            part = cache / f"quad-{os.getpid()}.building.fmu"
-            build_quad(part)
-            os.replace(part, path)
-        return path
-    except Exception:  # noqa: BLE001 - no builder here (pythonfmu missing...): look for a built one
-        for candidate in (Path.cwd() / "quad.fmu", Path(__file__).resolve().parent.parent / "quad.fmu"):
-            if candidate.exists():
-                return candidate
-        raise FileNotFoundError("no quad.fmu: pass --fmu PATH (build one with `python build_fmu.py`)") from None
+    return cached_fmu("quad", logging.getLogger("mavbridge").info)
 
 
 class FmuHost:
@@ -140,11 +78,7 @@ class FmuHost:
 
     # --- lifecycle ---------------------------------------------------------------------------
     def _instantiate(self) -> None:
-        _LOGS.pop(self.instance_name, None)
-        slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                          modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.instance_name)
-        slave.instantiate(callbacks=_callbacks(), loggingOn=True)
-        self.slave = slave
+        self.slave = instantiate(self.unzip_dir, self.md, self.instance_name)
         self._initialise()
 
     def _initialise(self) -> None:
@@ -173,16 +107,8 @@ class FmuHost:
             self.start_values = saved
 
     def close(self) -> None:
-        if self.slave is not None:
-            try:
-                self.slave.terminate()
-            except Exception:  # noqa: BLE001 - closing anyway
-                pass
-            try:
-                self.slave.freeInstance()
-            except Exception:  # noqa: BLE001
-                pass
-            self.slave = None
+        slave, self.slave = self.slave, None
+        free_instance(slave)
         if self._own_unzip:
             shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
@@ -268,6 +194,7 @@ class FmuHost:
     def step(self) -> None:
         """One communication step; raises StepFailed (time does not advance) if the FMU refuses."""
         try:
+            process_logger().arm()  # another fmpy user in this process may have re-pointed it
             self.slave.doStep(currentCommunicationPoint=self.time, communicationStepSize=self.step_size)
         except Exception as error:  # noqa: BLE001 - fmpy raises FMICallException
             self.failures += 1
@@ -277,9 +204,5 @@ class FmuHost:
         self.time = self.origin + self.n * self.step_size  # no accumulated round-off
 
     def last_error(self) -> str:
-        log = _LOGS.get(self.instance_name)
-        if not log:
-            return ""
-        errors = [text for status, text in log if status >= 2]
-        log.clear()
-        return errors[0] if errors else ""
+        """The FMU's reason for the last failure (its first error message since the last call)."""
+        return error_reason(process_logger().take(self.instance_name))

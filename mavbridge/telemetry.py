@@ -11,10 +11,11 @@ import math
 from dataclasses import dataclass, field
 
 from quadfmu.core.frames import enu_to_ned, euler_enu_to_ned, quaternion_enu_to_ned, rates_flu_to_frd
+from quadfmu.core.params import Params
 
 from . import modes
 from .dialect import mavlink as M
-from .geo import Home, ned_to_geodetic
+from .geo import PX4_SITL_HOME, Home, ned_to_geodetic
 
 # Default rates (Hz), interface.md; 0 = only on request.
 DEFAULT_RATES = {
@@ -52,7 +53,7 @@ class Context:
     """What telemetry needs besides the FMU outputs; the autopilot fills it in."""
 
     time: float = 0.0  # simulation time (s)
-    home: Home = Home(47.397742, 8.545594, 488.0)
+    home: Home = PX4_SITL_HOME
     armed: bool = False
     mode: modes.Mode = modes.POSITION
     intended_mode: modes.Mode = modes.POSITION
@@ -60,8 +61,8 @@ class Context:
     system_status: int = M.MAV_STATE_STANDBY
     healthy: bool = True  # FMU state valid
     armable: bool = True
-    max_thrust: float = 11.92  # N, 4 k omega_max^2
-    omega_max: float = 1000.0
+    max_thrust: float = Params().max_thrust  # N, 4 k omega_max^2
+    omega_max: float = Params.omega_max
     accel: tuple = (0.0, 0.0, 0.0)  # ENU inertial acceleration (m/s2), for HIL_STATE_QUATERNION
     target: tuple | None = None  # (x, y, z, psi) ENU position setpoint, when there is one
     load: float = 0.0  # share of the real-time budget the loop used

@@ -8,19 +8,24 @@ from pathlib import Path
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .fmu.build import REPO_ROOT, build_gateway, build_quad
+    from .fmu.build import build_fmu, spec_named
 
-    builders = [("quad.fmu", build_quad)] if not args.gateway or args.all else []
+    models = ["quad"] if not args.gateway or args.all else []
     if args.gateway or args.all:
-        builders.append(("mavlink_gateway.fmu", build_gateway))
-    out = Path(args.output) if args.output else REPO_ROOT
-    if len(builders) > 1 and out.suffix == ".fmu":
+        models.append("mavlink_gateway")
+    try:
+        specs = [spec_named(model) for model in models]
+    except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
+        print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
+        return 2
+    out = Path(args.output) if args.output else Path.cwd()
+    if len(specs) > 1 and out.suffix == ".fmu":
         print(f"quadfmu build: --output {out} names one file; --all writes two FMUs, give a folder", file=sys.stderr)
         return 2
-    for name, build in builders:
-        target = out / name if out.is_dir() or out.suffix != ".fmu" else out
+    for spec in specs:
+        target = out / f"{spec.model_identifier}.fmu" if out.is_dir() or out.suffix != ".fmu" else out
         try:
-            print(f"wrote {build(target)}")
+            print(f"wrote {build_fmu(spec, target)}")
         except OSError as error:  # an unwritable or impossible --output
             print(f"quadfmu build: cannot write {target}: {error}", file=sys.stderr)
             return 2
@@ -28,11 +33,14 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _cosim(args: argparse.Namespace) -> int:
-    from .cosim import CosimError, ensure_fmus, run_system
+    import tempfile
+
+    from .cosim import CosimError, prepare_system, run_system
 
     try:
-        ensure_fmus(Path(args.system))
-        result = run_system(args.system, args.stop_time, args.step, args.real_time, args.set or [])
+        with tempfile.TemporaryDirectory(prefix="quadfmu_cosim_") as workdir:
+            system = prepare_system(args.system, Path(workdir))
+            result = run_system(system, args.stop_time, args.step, args.real_time, args.set or [])
     except (CosimError, OSError) as error:  # OSError: building a missing FMU failed to write it
         print(f"quadfmu cosim: {error}", file=sys.stderr)
         return 2
@@ -48,12 +56,13 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadfmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     build = sub.add_parser("build", help="build quad.fmu (and/or mavlink_gateway.fmu)")
-    build.add_argument("-o", "--output", help="FMU path or folder (default: the repository root)")
+    build.add_argument("-o", "--output", help="FMU path or folder (default: the current directory)")
     build.add_argument("--gateway", action="store_true", help="build mavlink_gateway.fmu (instead of quad.fmu)")
     build.add_argument("--all", action="store_true", help="build both FMUs")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
-    cosim.add_argument("system", help="a .ssd file or a folder with SystemStructure.ssd (scenarios/ground_station)")
+    cosim.add_argument("system", help="a .ssd file, a folder with SystemStructure.ssd, or a shipped system's name "
+                                      "(ground_station)")
     cosim.add_argument("--real-time", action="store_true", help="pace the co-simulation in real time")
     cosim.add_argument("--stop-time", type=float, default=60.0, help="simulated seconds (default 60)")
     cosim.add_argument("--step", type=float, default=None, help="communication step in s (default: the system's)")

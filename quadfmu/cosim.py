@@ -7,6 +7,7 @@ communication step and reports the last values of every variable.
 
 from __future__ import annotations
 
+import html
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -27,24 +28,60 @@ class SystemRun:
     values: dict[str, dict[str, object]]
 
 
-def ensure_fmus(system: Path) -> None:
-    """Build this project's FMUs that an SSP system names, where missing or stale."""
+SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+
+
+def system_path(system: str | Path) -> Path:
+    """A .ssd file or a folder holding SystemStructure.ssd: a path, or the name of a shipped system."""
+    from .scenarios.shipped import shipped_dir
+
+    path = Path(system)
+    if not path.exists() and len(path.parts) == 1 and (shipped_dir() / path / "SystemStructure.ssd").is_file():
+        path = shipped_dir() / path
+    ssd = path / "SystemStructure.ssd" if path.is_dir() else path
+    if not ssd.is_file():
+        raise CosimError(f"no system structure at {system}")
+    return ssd
+
+
+def prepare_system(system: str | Path, workdir: Path, announce=print) -> Path:
+    """The system structure to load. Components whose source is this project's FMU by name
+    (quad.fmu, mavlink_gateway.fmu) with no such file beside the .ssd take it from the user
+    cache (quadfmu.fmu.cache), built on first use; the .ssd is then rewritten into `workdir`
+    with every relative source made absolute. Otherwise the .ssd is loaded as it is."""
     from xml.etree import ElementTree as ET
 
-    from .fmu.build import REPO_ROOT, ensure_built, gateway_spec, quad_spec
+    from .fmu.build import fmu_specs
+    from .fmu.cache import cached_fmu
 
-    ssd = system / "SystemStructure.ssd" if system.is_dir() else system
-    if not ssd.exists():
-        raise CosimError(f"no system structure at {system}")
+    ssd = system_path(system)
     try:
-        root = ET.parse(ssd).getroot()
+        tree = ET.parse(ssd)
     except ET.ParseError as error:
         raise CosimError(f"{ssd}: not valid XML: {error}") from None
-    specs = {"quad.fmu": quad_spec, "mavlink_gateway.fmu": gateway_spec}
-    for component in root.iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}Component"):
-        source = (ssd.parent / component.get("source", "")).resolve()
-        if source.name in specs and source.parent == REPO_ROOT:
-            ensure_built(specs[source.name](), source, print)
+    models = fmu_specs()
+    cached = {}
+    for component in tree.getroot().iter(f"{SSD}Component"):
+        source = component.get("source", "")
+        model = Path(source).name.removesuffix(".fmu")
+        if source.endswith(".fmu") and model in models and not (ssd.parent / source).is_file():
+            cached[source] = cached_fmu(models[model](), announce)
+    if not cached:
+        return ssd
+    # A text edit, not an XML rewrite: libcosim matches the namespace prefixes (ssd:...) literally.
+    text = ssd.read_text(encoding="utf-8")
+    for source in {e.get("source") for e in tree.getroot().iter() if e.get("source")}:
+        if source in cached:
+            target = cached[source]
+        elif "://" not in source and not Path(source).is_absolute():
+            target = (ssd.parent / source).resolve()
+        else:
+            continue
+        text = text.replace(f'source="{source}"', f'source="{html.escape(str(target))}"')
+    workdir.mkdir(parents=True, exist_ok=True)
+    out = workdir / "SystemStructure.ssd"
+    out.write_text(text, encoding="utf-8")
+    return out
 
 
 def parse_assignment(text: str) -> tuple[str, str, str]:
@@ -75,9 +112,7 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
         raise CosimError("quadfmu cosim needs libcosimpy: pip install -e '.[cosim]'") from None
 
     log_output_level(CosimLogLevel.WARNING)
-    system = Path(system)
-    if not system.exists():
-        raise CosimError(f"no system structure at {system}")
+    system = system_path(system)
     if not (math.isfinite(stop_time) and stop_time > 0):
         raise CosimError(f"stop time {stop_time!r} must be a positive number")
     if step_size is not None and not (math.isfinite(step_size) and round(step_size * NS) >= 1):

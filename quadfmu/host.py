@@ -1,11 +1,18 @@
-"""Hosting quad.fmu in this process through fmpy: one extraction, one instance, one logger.
+"""Hosting FMUs in this process through fmpy: the one FMI logger, instances, and scenario runs.
+
+Used by quadfmu's scenario runner and sweeps (FmuHost below) and by mavbridge (mavbridge/host.py
+steps its instances through instantiate() and free_instance() and reads their messages here).
 
 pythonfmu slaves run in the host's interpreter and import their code through sys.path and
 sys.modules, so a process should extract an FMU once and keep reusing that folder; an
 instance is re-used across runs with fmi2Reset. FMU log messages (the reason of an
 fmi2Discard) arrive only with logging on, through a C callback: fmpy's native logger proxy
 keeps a global pointer to the last callback it was given, so this module keeps one callback
-alive for the whole process and re-points the proxy at it before every run.
+alive for the whole process, routes its messages by instance name, and re-points the proxy at
+it (arm) before the calls whose messages it needs.
+
+The tests keep a host of their own (tests/fmuhost.py) on purpose: they check the FMU through
+plain fmpy calls, independent of the product code under test.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ import hashlib
 import math
 import shutil
 import threading
+from collections import deque
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,9 +64,10 @@ class RunError(RuntimeError):
 class _ProcessLogger:
     """The one FMI logger callback of this process (never garbage-collected).
 
-    arm() points fmpy's native proxy at it for a run; release() points the proxy at fmpy's
-    printing logger again (through a callback kept alive here), so that other fmpy users in
-    the process that rely on fmpy's default logger find a live one.
+    Messages are kept per instance name (the last MAX_MESSAGES of each). arm() points fmpy's
+    native proxy at it; release() points the proxy at fmpy's printing logger again (through a
+    callback kept alive here), so that other fmpy users in the process that rely on fmpy's
+    default logger find a live one.
     """
 
     MAX_MESSAGES = 10_000
@@ -66,7 +75,7 @@ class _ProcessLogger:
     def __init__(self) -> None:
         from fmpy.fmi2 import printLogMessage
 
-        self.messages: list[LogMessage] = []
+        self._logs: dict[str, deque[LogMessage]] = {}
         self._thunk = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -76,9 +85,14 @@ class _ProcessLogger:
         self.arm()
 
     def _log(self, env, instance, status, category, message) -> None:
-        decode = lambda b: b.decode("utf-8", "replace") if isinstance(b, bytes) else (b or "")  # noqa: E731
-        if len(self.messages) < self.MAX_MESSAGES:
-            self.messages.append(LogMessage(int(status), decode(category), decode(message)))
+        try:
+            decode = lambda b: b.decode("utf-8", "replace") if isinstance(b, bytes) else (b or "")  # noqa: E731
+            log = self._logs.get(decode(instance))
+            if log is None:
+                log = self._logs[decode(instance)] = deque(maxlen=self.MAX_MESSAGES)
+            log.append(LogMessage(int(status), decode(category), decode(message)))
+        except Exception:  # noqa: BLE001 - never raise into C
+            pass
 
     def arm(self) -> None:
         """Point fmpy's native proxy (a process global) at this callback."""
@@ -94,8 +108,13 @@ class _ProcessLogger:
         self._print_callbacks.logger = self._print_thunk
         addLoggerProxy(byref(self._print_callbacks))
 
-    def take(self) -> tuple[LogMessage, ...]:
-        out, self.messages = tuple(self.messages), []
+    def take(self, instance: str) -> tuple[LogMessage, ...]:
+        """The messages of an instance since the last take, oldest first."""
+        log = self._logs.get(instance)
+        if not log:
+            return ()
+        out = tuple(log)
+        log.clear()
         return out
 
 
@@ -110,6 +129,29 @@ def process_logger() -> _ProcessLogger:
     if _LOGGER is None:
         _LOGGER = _ProcessLogger()
     return _LOGGER
+
+
+def instantiate(unzipdir: str, model_description, instance_name: str) -> FMU2Slave:
+    """An FMU2Slave of an extracted FMU, logging on, its messages kept under `instance_name`."""
+    logger = process_logger()
+    logger.arm()
+    logger.take(instance_name)  # a new instance of that name starts with an empty log
+    slave = FMU2Slave(guid=model_description.guid, unzipDirectory=unzipdir,
+                      modelIdentifier=model_description.coSimulation.modelIdentifier, instanceName=instance_name)
+    slave.instantiate(callbacks=logger.callbacks, loggingOn=True)
+    return slave
+
+
+def free_instance(slave: FMU2Slave | None) -> None:
+    """Terminate and free an instance: fmpy frees only instances it made itself, and an instance
+    merely dropped keeps its slave (about 160 kB) alive until the process ends."""
+    if slave is None:
+        return
+    for release in (slave.terminate, slave.freeInstance):
+        try:
+            release()
+        except Exception:  # noqa: BLE001 - the instance may be in any state; it is gone either way
+            pass
 
 
 def fmu_digest(path: str | Path) -> str:
@@ -158,6 +200,8 @@ def error_reason(messages: tuple[LogMessage, ...]) -> str:
 class FmuHost:
     """One extracted FMU and one FMU2Slave instance, reset (fmi2Reset) between runs."""
 
+    INSTANCE = "quad"
+
     def __init__(self, path: str | Path, digest: str | None = None) -> None:
         self.path = Path(path)
         self.digest = digest or fmu_digest(path)
@@ -181,24 +225,13 @@ class FmuHost:
             except Exception:  # noqa: BLE001 - a broken instance is replaced, never reused
                 self._drop()
         if self.slave is None:
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="quad")
-            slave.instantiate(callbacks=process_logger().callbacks, loggingOn=True)
-            self.slave, self.fresh = slave, True
+            self.slave, self.fresh = instantiate(self.unzipdir, md, self.INSTANCE), True
             self.instances += 1
         return self.slave
 
     def _drop(self) -> None:
-        """Terminate and free the instance: fmpy frees only instances it made itself, and an
-        instance merely dropped keeps its slave (about 160 kB) alive until the process ends."""
         slave, self.slave = self.slave, None
-        if slave is None:
-            return
-        for release in (slave.terminate, slave.freeInstance):
-            try:
-                release()
-            except Exception:  # noqa: BLE001 - the instance may be in any state; it is gone either way
-                pass
+        free_instance(slave)
 
     def simulate(self, start_values: dict, inputs: np.ndarray | None, stop_time: float, output_interval: float,
                  output: list[str] | None = None,
@@ -207,7 +240,7 @@ class FmuHost:
         with _RUN_LOCK:
             logger = process_logger()
             logger.arm()
-            logger.take()
+            logger.take(self.INSTANCE)
             try:
                 slave = self._ready_instance()
                 self.fresh = False
@@ -218,16 +251,16 @@ class FmuHost:
                     output_interval=output_interval, output=output, timeout=timeout, debug_logging=True,
                 )
             except FMICallException as error:
-                messages = logger.take()
+                messages = logger.take(self.INSTANCE)
                 self._drop()
                 raise RunError(error_reason(messages) or str(error), messages) from None
             except Exception as error:  # fmpy's own (bad start value...): the instance may be half set up
-                messages = logger.take()
+                messages = logger.take(self.INSTANCE)
                 self._drop()
                 raise RunError(f"{type(error).__name__}: {error}", messages) from None
             finally:
                 logger.release()
-            messages = logger.take()
+            messages = logger.take(self.INSTANCE)
         reached = float(result["time"][-1]) if len(result) else 0.0
         if reached < stop_time - 1e-9 * max(1.0, stop_time):
             reason = error_reason(messages)

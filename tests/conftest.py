@@ -2,24 +2,42 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 from pathlib import Path
 
 import fmuhost
 import pytest
 
-from quadfmu.fmu.build import build_gateway, build_quad
+from mavbridge.gateway_build import build_gateway, gateway_spec
+from quadfmu.fmu.build import build_quad, build_tag, quad_spec
+
+
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache(tmp_path_factory) -> Path:
+    """The session's user cache (quadfmu.fmu.cache): a temporary folder, inherited by subprocesses,
+    so no test reads or fills the real ~/.cache/quadfmu."""
+    folder = tmp_path_factory.mktemp("cache")
+    os.environ["QUADFMU_CACHE"] = str(folder)
+    return folder
+
+
+def _cached_copy(fmu: Path, cache: Path, spec) -> Path:
+    shutil.copyfile(fmu, cache / f"{spec.model_identifier}-{build_tag(spec)}.fmu")
+    return fmu
 
 
 @pytest.fixture(scope="session")
-def quad_fmu(tmp_path_factory) -> Path:
-    """A freshly built quad.fmu (built once per session, from the working tree)."""
-    return build_quad(tmp_path_factory.mktemp("fmu") / "quad.fmu")
+def quad_fmu(tmp_path_factory, fmu_cache) -> Path:
+    """A freshly built quad.fmu (built once per session, from the working tree; also in the cache)."""
+    return _cached_copy(build_quad(tmp_path_factory.mktemp("fmu") / "quad.fmu"), fmu_cache, quad_spec())
 
 
 @pytest.fixture(scope="session")
-def gateway_fmu(tmp_path_factory) -> Path:
-    """A freshly built mavlink_gateway.fmu (built once per session, from the working tree)."""
-    return build_gateway(tmp_path_factory.mktemp("gateway") / "mavlink_gateway.fmu")
+def gateway_fmu(tmp_path_factory, fmu_cache) -> Path:
+    """A freshly built mavlink_gateway.fmu (built once per session, from the working tree; also in the cache)."""
+    fmu = build_gateway(tmp_path_factory.mktemp("gateway") / "mavlink_gateway.fmu")
+    return _cached_copy(fmu, fmu_cache, gateway_spec())
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -9,6 +9,7 @@ in one Python process (pythonfmu imports slaves through the host's sys.modules).
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 import re
@@ -21,38 +22,32 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-import pythonfmu
-from pythonfmu.builder import FmuBuilder
-
 from .variables import QUAD_VARIABLES, UNITS, Var
 
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # quadfmu/
-REPO_ROOT = PACKAGE_ROOT.parent
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # quadfmu/, installed or checked out
+
+
+def pythonfmu_version() -> str:
+    """The installed pythonfmu's version, read without importing it (only building needs pythonfmu)."""
+    from importlib.metadata import version
+
+    return version("pythonfmu")
 
 
 @dataclass
 class FmuSpec:
-    """What one FMU is made of."""
+    """What one FMU is made of. The files it carries are the slave's imports, followed (imported_sources)."""
 
     model_identifier: str
     description: str
     variables: tuple[Var, ...]
     slave_source: Path  # the slave's module; becomes the FMU's entry-point script
     slave_package: str  # the package it belongs to, inside the vendored copy (for its relative imports)
-    sources: tuple[tuple[Path, str], ...]  # (file or folder, path inside the vendored package)
+    # Top-level packages whose modules the FMU may carry: (name, folder). The first is vendored at
+    # the root of the private package (quadfmu's layout), the others in a subfolder of their name.
+    packages: tuple[tuple[str, Path], ...] = (("quadfmu", PACKAGE_ROOT),)
     default_experiment: dict = field(default_factory=dict)
     documentation: Callable[[Path], None] | None = None  # writes files into the given folder
-
-
-def model_sources() -> tuple[tuple[Path, str], ...]:
-    """What every FMU of this project carries: the physics core and the table-driven slave base."""
-    fmu = PACKAGE_ROOT / "fmu"
-    return (
-        (PACKAGE_ROOT / "core", "core"),
-        (fmu / "__init__.py", "fmu/__init__.py"),
-        (fmu / "adapter.py", "fmu/adapter.py"),
-        (fmu / "variables.py", "fmu/variables.py"),
-    )
 
 
 def quad_spec() -> FmuSpec:
@@ -66,25 +61,84 @@ def quad_spec() -> FmuSpec:
         variables=QUAD_VARIABLES,
         slave_source=PACKAGE_ROOT / "fmu" / "slave.py",
         slave_package="fmu",
-        sources=model_sources(),
         default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.01"},
         documentation=write_quad_documentation,
     )
 
 
+def _module_file(name: str, roots: dict[str, Path]) -> Path | None:
+    top, *rest = name.split(".")
+    if top not in roots:
+        return None
+    base = roots[top].joinpath(*rest)
+    for candidate in (base / "__init__.py", base.with_suffix(".py")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _module_name(path: Path, roots: dict[str, Path]) -> str:
+    for top, root in roots.items():
+        if path.is_relative_to(root):
+            parts = [top, *path.relative_to(root).with_suffix("").parts]
+            return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+    raise ValueError(f"{path} is in none of {sorted(roots)}")
+
+
+def _imports(path: Path, name: str) -> set[str]:
+    """Absolute names of what a module imports anywhere in it (functions too: lazy imports count)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
+                module = f"{base}.{node.module}" if node.module else base
+            else:
+                module = node.module or ""
+            found.add(module)
+            found.update(f"{module}.{alias.name}" for alias in node.names)  # `from . import dynamics_el`
+    return found
+
+
+def imported_sources(spec: FmuSpec) -> list[tuple[Path, str]]:
+    """The project modules the slave needs, transitively, with the __init__ of every package on the
+    way: (file, path inside the vendored package). Derived, not listed, so a module added to an
+    import can never be missing from the FMU."""
+    roots = dict(spec.packages)
+    main = spec.packages[0][0]
+    entry = spec.slave_source.resolve()
+    todo = [(entry, _module_name(entry, roots))]
+    seen: dict[Path, str] = {}
+    while todo:
+        path, name = todo.pop()
+        if path in seen:
+            continue
+        seen[path] = name
+        parents = [".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)]
+        for module in [*_imports(path, name), *parents]:
+            found = _module_file(module, roots)
+            if found is not None:
+                todo.append((found.resolve(), _module_name(found.resolve(), roots)))
+    del seen[entry]  # the slave itself becomes the entry-point script
+    out = []
+    for path, name in seen.items():
+        top = name.split(".")[0]
+        rel = path.relative_to(roots[top]).as_posix()
+        out.append((path, rel if top == main else f"{top}/{rel}"))
+    return sorted(out, key=lambda item: item[1])
+
+
 def _source_files(spec: FmuSpec):
-    for src, dest in spec.sources:
-        if src.is_dir():
-            for f in sorted(src.rglob("*.py")):
-                yield f, f"{dest}/{f.relative_to(src).as_posix()}"
-        else:
-            yield src, dest
+    return [(f, dest) for f, dest in imported_sources(spec) if dest != "__init__.py"]
 
 
 def build_tag(spec: FmuSpec) -> str:
     """Hash of everything that determines the FMU: sources, variable table, pythonfmu version."""
     digest = hashlib.sha256()
-    digest.update(pythonfmu.__version__.encode())
+    digest.update(pythonfmu_version().encode())
     digest.update(repr(spec.variables).encode())
     digest.update(repr(spec.default_experiment).encode())
     digest.update(spec.slave_source.read_bytes())
@@ -96,19 +150,22 @@ def build_tag(spec: FmuSpec) -> str:
 
 def build_fmu(spec: FmuSpec, dest: Path) -> Path:
     """Write the FMU to `dest` (a .fmu path); returns it."""
+    from pythonfmu.builder import FmuBuilder
+
     dest = Path(dest)
     tag = build_tag(spec)
     package = f"_{spec.model_identifier}_{tag}"
+    names = tuple(name for name, _ in spec.packages)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
         tmp = Path(tmp)
         pkg = tmp / package
         for f, rel in _source_files(spec):
             target = pkg / rel
             target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_text(private_imports(f.read_text(), package))
+            target.write_text(private_imports(f.read_text(), package, names))
         (pkg / "__init__.py").write_text(f'"""Private copy of the {spec.model_identifier} model code."""\n')
         script = tmp / f"{spec.model_identifier}_{tag}.py"
-        script.write_text(entry_point_script(spec.slave_source.read_text(), package, spec.slave_package))
+        script.write_text(entry_point_script(spec.slave_source.read_text(), package, spec.slave_package, names))
         loaded = set(sys.modules)
         try:
             raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg])
@@ -148,13 +205,17 @@ def _forget_build_imports(folder: Path, module: str, package: str, loaded: set) 
             del sys.modules[name]
 
 
-def private_imports(source: str, package: str) -> str:
-    """Point absolute imports of this project's packages at the vendored copy."""
-    source = re.sub(r"^from quadfmu\.", f"from {package}.", source, flags=re.M)
-    return re.sub(r"^from mavbridge\.", f"from {package}.mavbridge.", source, flags=re.M)
+def private_imports(source: str, package: str, packages: tuple[str, ...] = ("quadfmu",)) -> str:
+    """Point absolute imports of the spec's packages at the vendored copy (the first at its root)."""
+    main, *others = packages
+    source = re.sub(rf"^([ \t]*)from {main}\.", rf"\1from {package}.", source, flags=re.M)
+    for other in others:
+        source = re.sub(rf"^([ \t]*)from {other}\.", rf"\1from {package}.{other}.", source, flags=re.M)
+    return source
 
 
-def entry_point_script(source: str, package: str, slave_package: str) -> str:
+def entry_point_script(source: str, package: str, slave_package: str,
+                       packages: tuple[str, ...] = ("quadfmu",)) -> str:
     """The slave module with its relative imports made absolute into the vendored package.
 
     pythonfmu's loader re-executes the entry-point script on each instantiation and only works
@@ -162,7 +223,7 @@ def entry_point_script(source: str, package: str, slave_package: str) -> str:
     there is lost on the second instantiation in a process), so the slave's own source is it.
     """
     parent = f"{package}.{slave_package}".rsplit(".", 1)[0]
-    source = private_imports(source, package)
+    source = private_imports(source, package, packages)
     source = re.sub(r"^from \.\.(\w)", rf"from {parent}.\1", source, flags=re.M)
     return re.sub(r"^from \.(\w)", rf"from {package}.{slave_package}.\1", source, flags=re.M)
 
@@ -174,7 +235,7 @@ def model_description(spec: FmuSpec, tag: str) -> bytes:
         "modelName": spec.model_identifier,
         "guid": "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"quadfmu/{spec.model_identifier}/{tag}")) + "}",
         "description": spec.description,
-        "generationTool": f"quadfmu build (PythonFMU {pythonfmu.__version__})",
+        "generationTool": f"quadfmu build (PythonFMU {pythonfmu_version()})",
         "version": tag,
         "variableNamingConvention": "structured",
         "numberOfEventIndicators": "0",
@@ -265,35 +326,29 @@ def ensure_built(spec: FmuSpec, path: Path, announce: Callable[[str], None] | No
     return build_fmu(spec, path)
 
 
-def build_quad(dest: Path | str = REPO_ROOT / "quad.fmu") -> Path:
-    """Build quad.fmu (default: repository root)."""
+def build_quad(dest: Path | str = "quad.fmu") -> Path:
+    """Build quad.fmu (default: in the current directory)."""
     return build_fmu(quad_spec(), Path(dest))
 
 
-# mavbridge's protocol modules (no fmpy, no FMU hosting): what the gateway FMU carries.
-GATEWAY_MODULES = ("__init__", "autopilot", "codec", "commands", "dialect", "failsafe", "flight", "geo", "link",
-                   "missions", "modes", "params", "setpoints", "station", "telemetry", "tlog")
+# FMUs other packages define (mavbridge's mavlink_gateway.fmu): entry points in this group name
+# a function returning an FmuSpec. quadfmu builds them without importing those packages itself.
+SPEC_ENTRY_POINTS = "quadfmu.fmus"
 
 
-def gateway_spec() -> FmuSpec:
-    """mavlink_gateway.fmu: mavbridge's MAVLink services around quad.fmu's inputs and outputs."""
-    from .documentation import write_gateway_documentation
-    from .variables import GATEWAY_VARIABLES
+def fmu_specs() -> dict[str, Callable[[], FmuSpec]]:
+    """Every FMU this installation can build: model identifier -> spec factory."""
+    from importlib.metadata import entry_points
 
-    bridge = REPO_ROOT / "mavbridge"
-    return FmuSpec(
-        model_identifier="mavlink_gateway",
-        description="MAVLink 2 gateway for quad.fmu: ground stations (QGroundControl, MAVProxy, MAVSDK) fly it "
-                    "inside any FMI co-simulation; needs pymavlink in the host's Python",
-        variables=GATEWAY_VARIABLES,
-        slave_source=bridge / "gateway_fmu.py",
-        slave_package="mavbridge",
-        sources=(*model_sources(), *((bridge / f"{name}.py", f"mavbridge/{name}.py") for name in GATEWAY_MODULES)),
-        default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.004"},
-        documentation=write_gateway_documentation,
-    )
+    specs: dict[str, Callable[[], FmuSpec]] = {"quad": quad_spec}
+    for point in entry_points(group=SPEC_ENTRY_POINTS):
+        specs.setdefault(point.name, lambda point=point: point.load()())
+    return specs
 
 
-def build_gateway(dest: Path | str = REPO_ROOT / "mavlink_gateway.fmu") -> Path:
-    """Build mavlink_gateway.fmu (default: repository root)."""
-    return build_fmu(gateway_spec(), Path(dest))
+def spec_named(model_identifier: str) -> FmuSpec:
+    """The spec of an FMU by its model identifier (KeyError naming what is known)."""
+    specs = fmu_specs()
+    if model_identifier not in specs:
+        raise KeyError(f"no FMU named {model_identifier!r} is installed (known: {', '.join(sorted(specs))})")
+    return specs[model_identifier]()

@@ -8,6 +8,13 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from ..core.params import Params
+from ..core.vehicle import Inputs
+
+# Start values are the core's defaults, read here, never written twice.
+DEFAULTS = Params()
+INPUT_DEFAULTS = Inputs()
+
 
 class Var(NamedTuple):
     name: str
@@ -57,25 +64,25 @@ def _out(name, unit, description, type_="Real"):
 
 QUAD_VARIABLES: tuple[Var, ...] = (
     # physical parameters
-    _p("m", "kg", 0.468, "mass"),
-    _p("g", "m/s2", 9.81, "gravitational acceleration"),
-    _p("l", "m", 0.225, "arm length, centre of mass to rotor hub"),
-    _p("k", "N.s2", 2.98e-6, "thrust coefficient, f = k w^2"),
-    _p("b", "N.m.s2", 1.14e-7, "rotor drag-torque coefficient, tau = b w^2"),
-    _p("Ixx", "kg.m2", 4.856e-3, "principal moment of inertia about body x"),
-    _p("Iyy", "kg.m2", 4.856e-3, "principal moment of inertia about body y"),
-    _p("Izz", "kg.m2", 8.801e-3, "principal moment of inertia about body z"),
-    _p("omega_max", "rad/s", 1000.0, "rotor speed limit; speeds clamp to [0, omega_max]"),
+    _p("m", "kg", DEFAULTS.m, "mass"),
+    _p("g", "m/s2", DEFAULTS.g, "gravitational acceleration"),
+    _p("l", "m", DEFAULTS.l, "arm length, centre of mass to rotor hub"),
+    _p("k", "N.s2", DEFAULTS.k, "thrust coefficient, f = k w^2"),
+    _p("b", "N.m.s2", DEFAULTS.b, "rotor drag-torque coefficient, tau = b w^2"),
+    _p("Ixx", "kg.m2", DEFAULTS.Ixx, "principal moment of inertia about body x"),
+    _p("Iyy", "kg.m2", DEFAULTS.Iyy, "principal moment of inertia about body y"),
+    _p("Izz", "kg.m2", DEFAULTS.Izz, "principal moment of inertia about body z"),
+    _p("omega_max", "rad/s", DEFAULTS.omega_max, "rotor speed limit; speeds clamp to [0, omega_max]"),
     # attitude PID (paper sec. 4) and position hold
-    _p("kp", "1/s2", 8.0, "attitude PID proportional gain (per axis)"),
-    _p("ki", "1/s3", 5.5, "attitude PID integral gain (per axis)"),
-    _p("kd", "1/s", 4.0, "attitude PID derivative gain (per axis)"),
-    _p("i_limit", "rad.s", 1.0, "anti-windup bound on the integral of the attitude error"),
-    _p("kp_xy", "1/s2", 0.4, "position hold: horizontal proportional gain"),
-    _p("kd_xy", "1/s", 1.0, "position hold: horizontal derivative gain"),
-    _p("kp_z", "1/s2", 4.0, "position hold: vertical proportional gain"),
-    _p("kd_z", "1/s", 3.0, "position hold: vertical derivative gain"),
-    _p("max_tilt", "rad", 0.35, "position hold: largest tilt it commands"),
+    _p("kp", "1/s2", DEFAULTS.kp, "attitude PID proportional gain (per axis)"),
+    _p("ki", "1/s3", DEFAULTS.ki, "attitude PID integral gain (per axis)"),
+    _p("kd", "1/s", DEFAULTS.kd, "attitude PID derivative gain (per axis)"),
+    _p("i_limit", "rad.s", DEFAULTS.i_limit, "anti-windup bound on the integral of the attitude error"),
+    _p("kp_xy", "1/s2", DEFAULTS.kp_xy, "position hold: horizontal proportional gain"),
+    _p("kd_xy", "1/s", DEFAULTS.kd_xy, "position hold: horizontal derivative gain"),
+    _p("kp_z", "1/s2", DEFAULTS.kp_z, "position hold: vertical proportional gain"),
+    _p("kd_z", "1/s", DEFAULTS.kd_z, "position hold: vertical derivative gain"),
+    _p("max_tilt", "rad", DEFAULTS.max_tilt, "position hold: largest tilt it commands"),
     # initial conditions
     _p("x0", "m", 0.0, "initial x (east)", "fixed"),
     _p("y0", "m", 0.0, "initial y (north)", "fixed"),
@@ -91,15 +98,17 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _p("dpsi0", "rad/s", 0.0, "initial yaw-angle rate", "fixed"),
     _p("control_start_time", "s", 0.0, "modes 1 and 2 act only from this time on; before, rotors take omega1..4"),
     # numerics (fixed)
-    _p("formulation", None, 1, "1 = Euler-Lagrange (paper, corrected), 2 = quaternion Newton-Euler",
+    _p("formulation", None, DEFAULTS.formulation, "1 = Euler-Lagrange (paper, corrected), 2 = quaternion Newton-Euler",
        "fixed", "Integer"),
-    _p("integrator", None, 3, "1 = explicit Euler (paper), 2 = semi-implicit Euler, 3 = RK4, 4 = adaptive RK45",
-       "fixed", "Integer"),
-    _p("h", "s", 0.001, "internal fixed step and controller sample period (max step for RK45)", "fixed"),
-    _p("rtol", "1", 1e-6, "RK45 relative tolerance", "fixed"),
-    _p("ground_contact", None, False, "ground plane at z = 0 (the paper has none)", "fixed", "Boolean"),
+    _p("integrator", None, DEFAULTS.integrator,
+       "1 = explicit Euler (paper), 2 = semi-implicit Euler, 3 = RK4, 4 = adaptive RK45", "fixed", "Integer"),
+    _p("h", "s", DEFAULTS.h, "internal fixed step and controller sample period (max step for RK45)", "fixed"),
+    _p("rtol", "1", DEFAULTS.rtol, "RK45 relative tolerance", "fixed"),
+    _p("ground_contact", None, DEFAULTS.ground_contact, "ground plane at z = 0 (the paper has none)",
+       "fixed", "Boolean"),
     # inputs
-    _in("mode", None, 1, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold", "Integer"),
+    _in("mode", None, INPUT_DEFAULTS.mode, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold",
+        "Integer"),
     _in("omega1", "rad/s", 0.0, "rotor 1 speed command (mode 0, and before control_start_time)"),
     _in("omega2", "rad/s", 0.0, "rotor 2 speed command"),
     _in("omega3", "rad/s", 0.0, "rotor 3 speed command"),
@@ -152,46 +161,3 @@ QUAD_VARIABLES: tuple[Var, ...] = (
 
 # The initial-condition parameters in InitialConditions' order: position, velocity, angles, rates.
 INITIAL_NAMES = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
-
-
-def _quad(name: str) -> Var:
-    return next(v for v in QUAD_VARIABLES if v.name == name)
-
-
-def _mirror(name: str, causality: str) -> Var:
-    """A gateway variable connected to quad.fmu's variable of the same name."""
-    v = _quad(name)
-    start = v.start if causality == "input" else None
-    if causality == "input" and start is None:
-        start = {"landed": True, "saturated": False, "qw": 1.0}.get(name, 0.0)
-    variability = "discrete" if v.type != "Real" else "continuous"
-    return Var(name, v.type, causality, variability, v.unit, start, f"quad.fmu's {name}: {v.description}")
-
-
-# Gateway inputs are quad.fmu outputs, gateway outputs are quad.fmu inputs: connect by name.
-GATEWAY_STATE = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r", "qw", "qx", "qy", "qz",
-                 "thrust", "omega1_out", "omega2_out", "omega3_out", "omega4_out", "landed", "saturated")
-GATEWAY_COMMANDS = ("mode", "omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref",
-                    "thrust_ref", "x_ref", "y_ref", "z_ref")
-
-GATEWAY_VARIABLES: tuple[Var, ...] = (
-    _p("sysid", None, 1, "MAVLink system id of the vehicle (1..255)", "fixed", "Integer"),
-    _p("links", None, "udpout:127.0.0.1:14550,udpout:127.0.0.1:14540",
-       "MAVLink links, comma-separated pymavlink-style connection strings (udpout:, udpin:, tcp:, tcpin:)",
-       "fixed", "String"),
-    _p("home_lat", "deg", 47.397742, "home latitude (WGS84)", "fixed"),
-    _p("home_lon", "deg", 8.545594, "home longitude (WGS84)", "fixed"),
-    _p("home_alt", "m", 488.0, "home altitude (AMSL)", "fixed"),
-    _p("signing_key", None, "", "MAVLink 2 signing key, 64 hex digits; empty: no signing", "fixed", "String"),
-    _p("io_budget", "s", 0.002, "wall-clock time doStep may spend reading sockets", "fixed"),
-    _p("m", "kg", 0.468, "quad.fmu's mass (for thrust scaling; keep equal to quad.fmu's)", "fixed"),
-    _p("g", "m/s2", 9.81, "quad.fmu's gravity (keep equal to quad.fmu's)", "fixed"),
-    _p("k", "N.s2", 2.98e-6, "quad.fmu's thrust coefficient (keep equal to quad.fmu's)", "fixed"),
-    _p("omega_max", "rad/s", 1000.0, "quad.fmu's rotor speed limit (keep equal to quad.fmu's)", "fixed"),
-    *(_mirror(name, "input") for name in GATEWAY_STATE),
-    *(_mirror(name, "output") for name in GATEWAY_COMMANDS),
-    _out("armed", None, "the vehicle is armed", "Boolean"),
-    _out("custom_mode", None, "MAVLink custom_mode of the current flight mode (see AVAILABLE_MODES)", "Integer"),
-    _out("messages_received", None, "MAVLink messages received and accepted so far", "Integer"),
-    _out("messages_rejected", None, "datagrams rejected so far (malformed, unsigned or replayed)", "Integer"),
-)

@@ -2,8 +2,7 @@
 drawn, and fanned out on Dask.
 
     spec        load and validate scenarios/NAME.toml (ScenarioError names file, field, problem)
-    host        one extracted FMU + one reusable instance + one logger per process
-    runner      run a scenario through fmpy (run_scenario) and write results
+    runner      run a scenario through fmpy (run_scenario, on quadfmu.host) and write results
     metrics     derived quantities (tilt, distances), check metrics, sweep summaries
     checks      the scenario check: pass/fail with the numbers
     references  stored reference results and the regression comparison
@@ -15,8 +14,8 @@ drawn, and fanned out on Dask.
     records     one row per run
 """
 
+from ..host import RunError
 from .checks import CheckResult, check
-from .host import RunError
 from .runner import RunOutcome, default_fmu, run_scenario, write_result
 from .spec import Scenario, ScenarioError, load_scenario, scenario_names
 

@@ -22,30 +22,30 @@ class UsageError(Exception):
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the subcommands on quadfmu's argparse subparsers."""
     run = sub.add_parser("run", help="run a scenario through fmpy, check it, write results and the figure")
-    run.add_argument("scenario", help="a name in scenarios/ (e.g. takeoff) or a path to a .toml file")
+    run.add_argument("scenario", help="a shipped scenario's name (e.g. takeoff; see `quadfmu list`) or a .toml path")
     run.add_argument("--output", help="result CSV (fmpy's format: time and every output)")
     run.add_argument("--plot", help="figure PNG: rotor traces in 3D beside attitude, rates and position")
-    run.add_argument("--fmu", help="FMU to run (default: quad.fmu in the repository, built if missing or stale)")
-    run.add_argument("--write-reference", action="store_true",
-                     help="store the result as scenarios/references/NAME_ref.csv (regression reference)")
+    run.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache, built on first use)")
+    run.add_argument("--write-reference", metavar="PATH",
+                     help="store the result as a regression reference, e.g. scenarios/references/NAME_ref.csv")
     run.set_defaults(func=_run)
 
-    figures = sub.add_parser("figures", help="run scenarios and write their figures (default: all, into docs/)")
-    figures.add_argument("scenarios", nargs="*", help="names or paths (default: every scenario in scenarios/)")
-    figures.add_argument("--dir", default=None, help="folder for NAME.png (default: docs/ in the repository)")
-    figures.add_argument("--fmu", help="FMU to run (default: the repository's quad.fmu)")
+    figures = sub.add_parser("figures", help="run scenarios and write their figures (default: all)")
+    figures.add_argument("scenarios", nargs="*", help="names or paths (default: every shipped scenario)")
+    figures.add_argument("--dir", default=".", help="folder for NAME.png (default: the current directory)")
+    figures.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache)")
     figures.set_defaults(func=_figures)
 
     export = sub.add_parser("export", help="write a scenario's fmpy input CSV and print its `fmpy simulate` command")
-    export.add_argument("scenarios", nargs="*", help="names or paths (default: every scenario in scenarios/)")
-    export.add_argument("--dir", default=None, help="folder for NAME_in.csv (default: scenarios/fmpy)")
+    export.add_argument("scenarios", nargs="*", help="names or paths (default: every shipped scenario)")
+    export.add_argument("--dir", default=".", help="folder for NAME_in.csv (default: the current directory)")
     export.set_defaults(func=_export)
 
-    lister = sub.add_parser("list", help="list the scenarios in scenarios/")
+    lister = sub.add_parser("list", help="list the shipped scenarios")
     lister.set_defaults(func=_list)
 
     sweep = sub.add_parser("sweep", help="run a scenario many times with varied parameters/inputs on Dask")
-    sweep.add_argument("scenario", help="a name in scenarios/ or a path to a .toml file")
+    sweep.add_argument("scenario", help="a shipped scenario's name or a path to a .toml file")
     sweep.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI[:N]",
                        help="a parameter or constant input and its range, N points with the ends (default 5); "
                             "several --vary make the full grid")
@@ -62,7 +62,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     sweep.add_argument("--chunk", type=int, help="runs per task for --engine batch")
     sweep.add_argument("--output", required=True, help="results file: .parquet or .csv, one row per run")
     sweep.add_argument("--plot", help="summary PNG (default: next to --output, NAME.png)")
-    sweep.add_argument("--fmu", help="FMU to run (default: the repository's quad.fmu)")
+    sweep.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache)")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_sweep)
 
@@ -107,17 +107,17 @@ def _scenarios(names: list[str]):
 
 @guarded
 def _run(args) -> int:
-    from .host import RunError
+    from ..host import RunError
     from .plots import plot_scenario
     from .references import write_reference
     from .runner import run_scenario, write_result
     from .spec import load_scenario
 
     scenario = load_scenario(args.scenario)
-    for option in ("output", "plot"):
+    for option in ("output", "plot", "write_reference"):
         value = getattr(args, option)
         if value and Path(value).is_dir():
-            raise UsageError(f"--{option} {value!r} is a folder; give a file name")
+            raise UsageError(f"--{option.replace('_', '-')} {value!r} is a folder; give a file name")
     try:
         outcome = run_scenario(scenario, fmu=_fmu(args))
     except RunError as error:
@@ -130,18 +130,17 @@ def _run(args) -> int:
     if args.plot:
         print(f"wrote {plot_scenario(outcome.result, scenario, args.plot, outcome.check)}")
     if args.write_reference:
-        print(f"wrote {write_reference(outcome.result, scenario)}")
+        print(f"wrote {write_reference(outcome.result, scenario, args.write_reference)}")
     return 0 if outcome.check.passed else 1
 
 
 @guarded
 def _figures(args) -> int:
-    from ..fmu.build import REPO_ROOT
-    from .host import RunError
+    from ..host import RunError
     from .plots import plot_scenario
     from .runner import default_fmu, run_scenario
 
-    folder = Path(args.dir) if args.dir else REPO_ROOT / "docs"
+    folder = Path(args.dir)
     fmu = _fmu(args) or default_fmu()
     status = 0
     for scenario in _scenarios(args.scenarios):
@@ -159,9 +158,9 @@ def _figures(args) -> int:
 
 @guarded
 def _export(args) -> int:
-    from .fmpy_cli import FMPY_DIR, fmpy_command, write_input_csv
+    from .fmpy_cli import fmpy_command, write_input_csv
 
-    folder = Path(args.dir) if args.dir else FMPY_DIR
+    folder = Path(args.dir)
     for scenario in _scenarios(args.scenarios):
         path = write_input_csv(scenario, folder)
         print(f"# {scenario.name}: wrote {path}")

@@ -27,7 +27,7 @@ def input_csv_name(scenario: Scenario) -> str:
     return f"{scenario.name}_in.csv"
 
 
-def write_input_csv(scenario: Scenario, folder: str | Path = FMPY_DIR) -> Path:
+def write_input_csv(scenario: Scenario, folder: str | Path = ".") -> Path:
     """Write the scenario's input table as the CSV `fmpy simulate --input-file` reads."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -24,8 +24,9 @@ def reference_path(scenario: Scenario | str) -> Path:
     return REFERENCE_DIR / f"{name}_ref.csv"
 
 
-def write_reference(result: np.ndarray, scenario: Scenario, path: str | Path | None = None) -> Path:
-    path = Path(path) if path is not None else reference_path(scenario)
+def write_reference(result: np.ndarray, scenario: Scenario, path: str | Path) -> Path:
+    """Store a result as a reference at `path` (in a checkout: scenarios/references/NAME_ref.csv)."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_csv(str(path), result, columns=list(REFERENCE_VARIABLES))
     return path

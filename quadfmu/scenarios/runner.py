@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 from fmpy.util import write_csv
 
+from ..host import LogMessage, RunError, host_for
 from .checks import CheckResult, check
-from .host import LogMessage, RunError, host_for
 from .spec import Scenario, load_scenario
 
 __all__ = ["RunError", "RunOutcome", "default_fmu", "read_result", "run_scenario", "write_result"]
@@ -26,10 +26,10 @@ class RunOutcome:
 
 
 def default_fmu(announce=print) -> Path:
-    """The repository's quad.fmu, built when missing or older than the sources."""
-    from ..fmu.build import REPO_ROOT, ensure_built, quad_spec
+    """quad.fmu from the user cache (quadfmu.fmu.cache), built on first use of this version."""
+    from ..fmu.cache import cached_fmu
 
-    return ensure_built(quad_spec(), REPO_ROOT / "quad.fmu", announce)
+    return cached_fmu("quad", announce)
 
 
 def run_scenario(scenario: Scenario | str | Path, fmu: str | Path | None = None, overrides: dict | None = None,

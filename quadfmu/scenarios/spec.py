@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmu.build import REPO_ROOT
 from ..fmu.variables import QUAD_VARIABLES, Var
+from .shipped import shipped_dir
 
-SCENARIO_DIR = REPO_ROOT / "scenarios"
+SCENARIO_DIR = shipped_dir()
 VARIABLES: dict[str, Var] = {v.name: v for v in QUAD_VARIABLES}
 PARAMETERS = {n: v for n, v in VARIABLES.items() if v.causality == "parameter"}
 INPUTS = {n: v for n, v in VARIABLES.items() if v.causality == "input"}
@@ -170,7 +170,7 @@ class Scenario:
 
 # --- loading ----------------------------------------------------------------------------
 def scenario_path(name_or_path: str | Path) -> Path:
-    """A scenario file from a path or a name in scenarios/ (ScenarioError if there is none)."""
+    """A scenario file from a path, or a name: a shipped one, else ./scenarios/NAME.toml (ScenarioError if none)."""
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():

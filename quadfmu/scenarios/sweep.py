@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .host import RunError, fmu_digest, host_for_bytes
+from ..host import RunError, fmu_digest, host_for_bytes
 from .records import columns, failed_row, ok_row
 from .spec import Scenario, ScenarioError
 

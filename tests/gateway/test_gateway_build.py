@@ -10,7 +10,8 @@ from pathlib import Path
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from quadfmu.fmu.variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES, QUAD_VARIABLES
+from mavbridge.gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
+from quadfmu.fmu.variables import QUAD_VARIABLES
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -78,3 +79,32 @@ def test_cosim_command_names_bad_input(tmp_path):
     assert out.returncode == 2 and "stop time" in out.stderr
     out = cosim(str(REPO / "scenarios" / "ground_station"), "--stop-time", "0.1", "--step", "nan")
     assert out.returncode == 2 and "step nan" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_an_fmu_carries_exactly_its_slaves_imports(tmp_path):
+    """The file list is derived: a module the slave (or its imports) starts to import is carried."""
+    from quadfmu.fmu.build import FmuSpec, imported_sources
+
+    pkg = tmp_path / "demo"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "slave.py").write_text("from .sub import helper\nimport json\n")
+    (pkg / "sub" / "helper.py").write_text("def late():\n    from ..extra import thing\n")
+    (pkg / "extra.py").write_text("thing = 1\n")
+    (pkg / "unused.py").write_text("")
+    spec = FmuSpec("demo", "", (), pkg / "slave.py", "demo", packages=(("demo", pkg),))
+    assert [dest for _, dest in imported_sources(spec)] == ["__init__.py", "extra.py", "sub/__init__.py",
+                                                           "sub/helper.py"]
+
+
+def test_gateway_fmu_files_are_the_gateway_slaves_imports(gateway_fmu):
+    from mavbridge.gateway_build import gateway_spec
+    from quadfmu.fmu.build import build_tag, imported_sources
+
+    spec = gateway_spec()
+    package = f"resources/_mavlink_gateway_{build_tag(spec)}/"
+    with zipfile.ZipFile(gateway_fmu) as z:
+        carried = sorted(n.removeprefix(package) for n in z.namelist() if n.startswith(package))
+    assert carried == sorted(dest for _, dest in imported_sources(spec))
+    assert "mavbridge/gateway_variables.py" in carried and "mavbridge/autopilot.py" in carried

@@ -18,7 +18,7 @@ from mavbridge_gcs import free_port as free_udp_port
 from pymavlink.dialects.v20 import development as M
 from test_gateway_fmpy import FLIGHTS
 
-from quadfmu.fmu.variables import GATEWAY_COMMANDS, GATEWAY_STATE
+from mavbridge.gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE
 
 REPO = Path(__file__).resolve().parents[2]
 SYSTEM = REPO / "scenarios" / "ground_station" / "SystemStructure.ssd"
@@ -29,7 +29,7 @@ STOP_TIME = 32.0
 def test_system_structure_wires_every_gateway_variable_both_ways():
     root = ET.parse(SYSTEM).getroot()
     sources = {c.get("name"): c.get("source") for c in root.iter(f"{SSD}Component")}
-    assert sources == {"quad": "../../quad.fmu", "gateway": "../../mavlink_gateway.fmu"}
+    assert sources == {"quad": "quad.fmu", "gateway": "mavlink_gateway.fmu"}  # from the cache
     links = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
              for c in root.iter(f"{SSD}Connection")}
     expected = ({("quad", n, "gateway", n) for n in GATEWAY_STATE}
@@ -40,8 +40,8 @@ def test_system_structure_wires_every_gateway_variable_both_ways():
 @pytest.fixture
 def system(tmp_path, quad_fmu, gateway_fmu):
     """The shipped system structure, pointing at this session's freshly built FMUs."""
-    text = SYSTEM.read_text().replace('source="../../quad.fmu"', f'source="{quad_fmu}"')
-    text = text.replace('source="../../mavlink_gateway.fmu"', f'source="{gateway_fmu}"')
+    text = SYSTEM.read_text().replace('source="quad.fmu"', f'source="{quad_fmu}"')
+    text = text.replace('source="mavlink_gateway.fmu"', f'source="{gateway_fmu}"')
     path = tmp_path / "SystemStructure.ssd"
     path.write_text(text)
     return path

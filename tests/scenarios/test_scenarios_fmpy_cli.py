@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadfmu.fmu.build import REPO_ROOT
 from quadfmu.scenarios import load_scenario, scenario_names
 from quadfmu.scenarios.fmpy_cli import fmpy_args, fmpy_command, value_literal
 from quadfmu.scenarios.runner import read_result
 
+REPO_ROOT = Path(__file__).resolve().parents[2]
 README_SECTION = REPO_ROOT / "README.md"
 
 

@@ -3,6 +3,8 @@ and draws the paper's figure; `quadfmu run` does the same from the command line.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from matplotlib.image import imread
@@ -61,10 +63,9 @@ def test_figure_is_a_valid_png(scenario_runs, tmp_path, name):
 
 
 def test_docs_figures_and_references_exist_for_every_scenario():
-    from quadfmu.fmu.build import REPO_ROOT
-
+    repo = Path(__file__).resolve().parents[2]
     for name in NAMES:
-        assert (REPO_ROOT / "docs" / f"{name}.png").read_bytes()[:8] == PNG_SIGNATURE
+        assert (repo / "docs" / f"{name}.png").read_bytes()[:8] == PNG_SIGNATURE
         assert reference_path(name).is_file()
 
 

@@ -83,7 +83,7 @@ def test_fmu_sweep_of_50_runs_on_two_workers_records_every_run(dask_client, quad
     assert all(0.0 < r["max_tilt"] < 1.5 and r["final_position_error"] >= 0.0 for r in ok)
     assert result.workers == 2 and len({r["worker"] for r in rows}) >= 1
     # each worker extracted the FMU once and kept one instance, reset between its runs
-    from quadfmu.scenarios.host import host_stats
+    from quadfmu.host import host_stats
 
     per_worker = dask_client.run(host_stats)
     assert len(per_worker) == 2 and all(len(hosts) == 1 for hosts in per_worker.values())
@@ -125,8 +125,8 @@ def test_fmu_and_batch_engines_agree(dask_client, quad_fmu):
 def test_batch_engine_ends_at_a_stop_time_between_output_points(quad_fmu):
     """fmpy's last sample is the stop time itself when it is no multiple of output_interval; the
     batch engine's must be too (24.5 intervals here: it once stopped at 0.24 s)."""
+    from quadfmu.host import fmu_digest
     from quadfmu.scenarios.batch_engine import run_batch
-    from quadfmu.scenarios.host import fmu_digest
     from quadfmu.scenarios.sweep import fmu_task
 
     scenario = load_scenario("step_response").with_stop_time(0.245)
