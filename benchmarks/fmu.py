@@ -29,8 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from quadfmu.core import InitialConditions, Inputs, Params, Vehicle  # noqa: E402
-from quadfmu.fmu.build import build_quad  # noqa: E402
+from quadfmu.core import InitialConditions, Inputs, Params, Vehicle
+from quadfmu.fmu.build import build_quad
 
 STOP = 20.0
 PAPER = {"phi0": -0.8, "theta0": -0.28, "psi0": 0.0, "dphi0": -0.6, "dtheta0": -2.4, "dpsi0": 3.0}

@@ -18,11 +18,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from dask.distributed import Client  # noqa: E402
+from dask.distributed import Client
 
-from quadfmu.scenarios import default_fmu, load_scenario  # noqa: E402
-from quadfmu.scenarios.design import design  # noqa: E402
-from quadfmu.scenarios.sweep import local_cluster, run_sweep  # noqa: E402
+from quadfmu.scenarios import default_fmu, load_scenario
+from quadfmu.scenarios.design import design
+from quadfmu.scenarios.sweep import local_cluster, run_sweep
 
 
 def measure(scenario, runs, engine: str, workers: int, fmu) -> dict:

@@ -142,7 +142,7 @@ class Autopilot:
             if self.now_link - self._last_notice >= NOTICE_INTERVAL:
                 self._last_notice = self.now_link
                 self.notify(M.MAV_SEVERITY_WARNING, f"setpoint rejected: {error}")
-        except Exception:  # noqa: BLE001 - a bad message must never stop the vehicle
+        except Exception:
             self.counters["handler_errors"] += 1
             log.debug("%s handler failed; message dropped and counted", msg.get_type(), exc_info=True)
 
@@ -181,7 +181,7 @@ class Autopilot:
         for name in self.schedule.due(now_sim):
             try:
                 self._out.append(telemetry.build(name, state, ctx))
-            except Exception:  # noqa: BLE001 - one odd value must not stop the rest
+            except Exception:
                 self.counters["handler_errors"] += 1
                 log.debug("telemetry %s not built; skipped and counted", name, exc_info=True)
         return FmuCommand(inputs, self.params.take_fmu_changes())

@@ -160,7 +160,7 @@ class Decoder:
             return False  # an incompatibility flag we do not know: must not be processed
         try:
             msg = self.mav.decode(packet)
-        except Exception:  # noqa: BLE001 - any decoding failure is just a bad packet
+        except Exception:
             log.debug("undecodable packet dropped (%d bytes)", len(packet), exc_info=True)
             return False
         if isinstance(msg, M.MAVLink_unknown):

@@ -106,7 +106,7 @@ class CommandService:
         else:
             try:
                 outcome = handler(cmd, now_sim)
-            except Exception as error:  # noqa: BLE001 - a handler bug must still be answered
+            except Exception as error:
                 log.debug("command %d handler failed; answered MAV_RESULT_FAILED", cmd.command, exc_info=True)
                 outcome = Outcome(FAILED, text=f"command {cmd.command} failed: {error}")
             self.acted += 1

@@ -327,7 +327,7 @@ class MavutilLink(Link):
         try:
             self.conn.write(data)
             self.sent += 1
-        except Exception:  # noqa: BLE001 - a transport failure must not stop the simulation
+        except Exception:
             self.dropped += 1
             log.debug("send failed; %d bytes dropped and counted", len(data), exc_info=True)
 

@@ -254,7 +254,7 @@ class FmuHost:
                 messages = logger.take(self.INSTANCE)
                 self._drop()
                 raise RunError(error_reason(messages) or str(error), messages) from None
-            except Exception as error:  # fmpy's own (bad start value...): the instance may be half set up
+            except Exception as error:  # noqa: BLE001 - fmpy's own (bad start value...): the instance may be half set up
                 messages = logger.take(self.INSTANCE)
                 self._drop()
                 raise RunError(f"{type(error).__name__}: {error}", messages) from None

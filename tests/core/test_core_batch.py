@@ -53,6 +53,7 @@ def assert_same(batch, single):
     assert err.max() <= BATCH_TOL, err.max()
 
 
+@pytest.mark.slow  # 12 combinations; the fast loop keeps test_batch_with_mixed_modes_and_control_start
 @pytest.mark.parametrize("ground_contact", [False, True], ids=["free", "ground"])
 @pytest.mark.parametrize("formulation", [1, 2])
 @pytest.mark.parametrize("mode", [0, 1, 2])

@@ -40,6 +40,7 @@ def test_attitude_pid_tracks_a_nonzero_setpoint():
     assert abs(o["z"] - 5.0) < 0.1  # the thrust m g / (c_th c_ph) keeps the altitude while tilted
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("formulation", [1, 2])
 def test_position_hold_climbs_holds_and_moves(formulation):
     v = Vehicle(Params(formulation=formulation, ground_contact=True))

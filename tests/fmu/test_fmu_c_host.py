@@ -17,6 +17,8 @@ from fmpy import read_model_description
 
 from quadfmu.core import InitialConditions, Inputs, Params, Vehicle
 
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
+
 C_HOST = Path(__file__).resolve().parents[2] / "docs" / "c_host" / "c_host.c"
 
 

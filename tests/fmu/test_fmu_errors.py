@@ -130,6 +130,7 @@ def test_failed_step_leaves_the_state_unchanged(quad):
     assert max_deviation(continued, reference, ["phi", "theta", "x", "z"], slice(None), slice(30, None)) == 0.0
 
 
+@pytest.mark.slow
 def test_host_process_survives_all_failures_and_exits_cleanly(quad_fmu, tmp_path):
     """All cases in one fresh interpreter, then a normal exit: no crash at any later call or at exit.
 

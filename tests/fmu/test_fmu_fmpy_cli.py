@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 FMPY = str(Path(sys.executable).with_name("fmpy"))
 OUTPUTS = [
@@ -20,6 +21,7 @@ def _fmpy(*args, cwd):
     return subprocess.run([FMPY, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_simulate_with_no_options_exits_zero(quad_fmu, tmp_path):
     proc = _fmpy("simulate", str(quad_fmu), cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -27,6 +29,7 @@ def test_simulate_with_no_options_exits_zero(quad_fmu, tmp_path):
     assert "[ERROR]" not in proc.stdout and "[FATAL]" not in proc.stdout
 
 
+@pytest.mark.slow
 def test_simulate_output_file_has_the_documented_columns(quad_fmu, tmp_path):
     out = tmp_path / "out.csv"
     proc = _fmpy("simulate", str(quad_fmu), "--output-file", str(out), cwd=tmp_path)

@@ -6,6 +6,7 @@ import gc
 import os
 
 import numpy as np
+import pytest
 from fmuhost import Quad, hover_omega, max_deviation
 
 A = {"mode": 1, "phi0": 0.3, "theta0": -0.2, "phi_ref": -0.1, "psi_ref": 0.4}
@@ -51,6 +52,7 @@ def _slaves_alive() -> int:
     return sum(1 for o in gc.get_objects() if type(o).__name__ == "QuadSlave")
 
 
+@pytest.mark.slow
 def test_reset_cycles_leave_memory_flat(quad):
     """1000 x (fmi2Reset, initialisation, 10 steps): RSS grows by less than 20 MB from cycle 100 on.
 

@@ -80,6 +80,7 @@ def test_fmpy_validate_fmu_reports_nothing(quad_fmu):
     assert validate_fmu(str(quad_fmu)) == []
 
 
+@pytest.mark.slow
 def test_fmpy_validate_command_reports_no_problems(quad_fmu):
     proc = subprocess.run([FMPY, "validate", str(quad_fmu)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -154,6 +155,7 @@ def test_value_references_are_unique(md):
     assert len(refs) == len(set(refs))
 
 
+@pytest.mark.slow
 def test_guid_is_stable_across_builds_of_the_same_tree_and_changes_with_it(tmp_path):
     a = build_quad(tmp_path / "a" / "quad.fmu")
     b = build_quad(tmp_path / "b" / "quad.fmu")

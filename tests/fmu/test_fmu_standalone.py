@@ -11,6 +11,7 @@ import zipfile
 from pathlib import Path
 
 import fmpy
+import pytest
 from fmpy import read_model_description
 from fmuhost import core_run, max_deviation, simulate
 
@@ -47,6 +48,7 @@ def _tag(fmu) -> str:
     return read_model_description(str(fmu)).version
 
 
+@pytest.mark.slow
 def test_runs_without_quadfmu_installed(quad_fmu, tmp_path):
     proc = subprocess.run([sys.executable, "-I", "-S", "-c", CLEAN, str(SITE_PACKAGES), str(quad_fmu),
                            json.dumps(START), json.dumps(NAMES)],

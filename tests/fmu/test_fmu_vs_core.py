@@ -60,6 +60,7 @@ def test_fmu_outputs_equal_the_core(quad, name):
     assert moved > 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["tumble_el", "step_response_mode1", "position_hold_mode2"])
 def test_outputs_do_not_depend_on_the_communication_step(quad, name):
     start, schedule = SCENARIOS[name]

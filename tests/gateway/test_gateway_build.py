@@ -7,6 +7,7 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -41,6 +42,7 @@ def test_gateway_fmu_is_valid_documented_and_wired_like_quad(gateway_fmu):
     assert not any(n.endswith(("/mavbridge/host.py", "/mavbridge/bridge.py")) for n in names)
 
 
+@pytest.mark.slow
 def test_build_commands_write_the_fmus(tmp_path):
     run = [sys.executable, str(REPO / "build_fmu.py")]
     out = subprocess.run([*run, "--gateway", "-o", str(tmp_path / "g.fmu")], capture_output=True, text=True,
@@ -58,6 +60,7 @@ def test_build_commands_write_the_fmus(tmp_path):
     assert out.returncode == 2 and "give a folder" in out.stderr
 
 
+@pytest.mark.slow
 def test_cosim_command_names_bad_input(tmp_path):
     def cosim(*args):
         return subprocess.run([sys.executable, "-m", "quadfmu.cli", "cosim", *args], capture_output=True, text=True,

@@ -13,6 +13,8 @@ from pymavlink.dialects.v20 import development as M
 
 from mavbridge.station import RECEIVE_BUDGET
 
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
+
 FLIGHTS: dict = {}  # final positions, compared with libcosim's flight in test_gateway_libcosim.py
 
 

@@ -20,6 +20,8 @@ from test_gateway_fmpy import FLIGHTS
 
 from mavbridge.gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE
 
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
+
 REPO = Path(__file__).resolve().parents[2]
 SYSTEM = REPO / "scenarios" / "ground_station" / "SystemStructure.ssd"
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from mavbridge_gcs import M, free_port_pair
+
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
 
 
 def test_two_instances_are_separate_vehicles(start_bridge, ground_station):

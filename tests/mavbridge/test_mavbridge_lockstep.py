@@ -105,6 +105,7 @@ def hover(sim, altitude=5.0):
     sim.run_until(lambda s: s.v.autopilot.mode is modes.POSITION, 15)
 
 
+@pytest.mark.slow
 def test_takeoff_holds_then_lands_and_disarms(sim):
     assert sim.s["landed"] and not sim.v.autopilot.armed
     hover(sim, 5.0)
@@ -123,6 +124,7 @@ def test_takeoff_holds_then_lands_and_disarms(sim):
     assert "Landed: disarmed" in texts
 
 
+@pytest.mark.slow
 def test_offboard_roll_10_deg_settles_within_3_s_and_accelerates_right(sim):
     hover(sim, 5.0)
     q = list(quaternion_from_euler(10 * DEG, 0.0, 0.0))  # FRD roll +10 deg, facing north
@@ -161,6 +163,7 @@ def test_param_set_changes_the_running_fmu_and_rejected_values_leave_it_alone(si
     assert sim.s["z"] == pytest.approx(2.0, abs=0.3)
 
 
+@pytest.mark.slow
 def test_ground_station_loss_while_flying_lands_and_disarms(sim):
     sim.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
     hover(sim, 3.0)  # takes more than 5 s of silence? then it is already landing
@@ -170,6 +173,7 @@ def test_ground_station_loss_while_flying_lands_and_disarms(sim):
     assert sim.s["landed"] and t_lost >= 5.0
 
 
+@pytest.mark.slow
 def test_offboard_position_and_velocity_setpoints(sim):
     hover(sim, 3.0)
     target = M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b1001_1111_1000,
@@ -215,6 +219,7 @@ def test_an_fmu_that_cannot_step_refuses_arming_until_a_reboot(sim, monkeypatch)
     assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
 
 
+@pytest.mark.slow
 def test_sticks_move_the_position_setpoint_and_fly_stabilized(sim):
     hover(sim, 3.0)
     forward_up = M.MAVLink_manual_control_message(1, 500, 0, 1000, 0, 0)  # half forward, full climb

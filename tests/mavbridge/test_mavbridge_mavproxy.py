@@ -15,7 +15,8 @@ import pytest
 from mavbridge_gcs import N_PARAMS, free_port
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-pytestmark = pytest.mark.skipif(not MAVPROXY.exists() and not shutil.which("mavproxy.py"), reason="no MAVProxy")
+pytestmark = [pytest.mark.skipif(not MAVPROXY.exists() and not shutil.which("mavproxy.py"), reason="no MAVProxy"),
+              pytest.mark.slow]
 
 
 class MavProxy:

@@ -11,6 +11,8 @@ from mavbridge_gcs import free_port
 
 from quadfmu.core.frames import enu_to_ned
 
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
+
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402

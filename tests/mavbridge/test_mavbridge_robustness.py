@@ -6,7 +6,10 @@ import math
 import random
 import time
 
+import pytest
 from mavbridge_gcs import M, free_port
+
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
 
 KEY = bytes.fromhex("8f" * 16 + "3c" * 16)
 

@@ -8,8 +8,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from mavbridge_gcs import M, free_port
 from pymavlink.dialects.v20 import development as dialect
+
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
 
 
 def tlog_records(path: Path) -> list[bytes]:

@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 PROBE = """
 import json, sys
 from quadfmu.scenarios import load_scenario, run_scenario
@@ -22,6 +24,7 @@ print(json.dumps({
 """
 
 
+@pytest.mark.slow
 def test_scenario_path_never_imports_pythonfmu_or_the_builder(quad_fmu):
     out = subprocess.run([sys.executable, "-c", PROBE, str(quad_fmu)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

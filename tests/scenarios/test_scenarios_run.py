@@ -18,6 +18,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 NAMES = scenario_names()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_scenario_runs_through_fmpy_and_passes_its_check(scenario_runs, name):
     outcome = scenario_runs[name]
@@ -37,6 +38,7 @@ def test_checks_fail_with_numbers_when_the_behaviour_is_absent(quad_fmu):
     assert outcome.check.failures and all(np.isfinite(i.value) or i.value == np.inf for i in outcome.check.failures)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_regression_against_the_stored_reference(scenario_runs, name):
     pytest.importorskip("scipy", reason="fmpy.util.validate_result needs scipy")
@@ -45,6 +47,7 @@ def test_regression_against_the_stored_reference(scenario_runs, name):
     assert compare(scenario_runs[name].result, reference) == 0.0
 
 
+@pytest.mark.slow
 def test_regression_comparison_notices_a_changed_result(scenario_runs):
     pytest.importorskip("scipy", reason="fmpy.util.validate_result needs scipy")
     result = scenario_runs["takeoff_recovery"].result.copy()
@@ -52,6 +55,7 @@ def test_regression_comparison_notices_a_changed_result(scenario_runs):
     assert compare(result, read_reference("takeoff_recovery")) > 0.5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_figure_is_a_valid_png(scenario_runs, tmp_path, name):
     outcome = scenario_runs[name]
@@ -69,6 +73,7 @@ def test_docs_figures_and_references_exist_for_every_scenario():
         assert reference_path(name).is_file()
 
 
+@pytest.mark.slow
 def test_cli_run_writes_results_and_figure(quad_fmu, tmp_path, capsys, scenario_runs):
     out, png = tmp_path / "out" / "tumble.csv", tmp_path / "tumble.png"
     code = main(["run", "tumble", "--fmu", str(quad_fmu), "--output", str(out), "--plot", str(png)])
@@ -84,6 +89,7 @@ def test_cli_run_writes_results_and_figure(quad_fmu, tmp_path, capsys, scenario_
     assert png.read_bytes()[:8] == PNG_SIGNATURE
 
 
+@pytest.mark.slow
 def test_cli_run_by_path_and_bad_input(quad_fmu, tmp_path, capsys):
     path = load_scenario("hover").source
     assert main(["run", path, "--fmu", str(quad_fmu)]) == 0

@@ -14,6 +14,8 @@ from quadfmu.scenarios.design import DesignError, design, grid, parse_vary, samp
 from quadfmu.scenarios.plots import plot_sweep
 from quadfmu.scenarios.sweep import read_rows, run_sweep, write_rows
 
+pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
+
 SHORT = 0.3  # s of simulated time per run: the cluster tests are about plumbing, not physics
 DEADLINE = 180.0
 
