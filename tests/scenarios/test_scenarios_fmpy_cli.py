@@ -1,5 +1,5 @@
-"""The plain fmpy command line reproduces each scenario: the README's commands run and give the
-runner's results exactly."""
+"""The plain fmpy command line reproduces each scenario: the commands of the scenarios page
+(docs/scenarios.md) run and give the runner's results exactly."""
 
 from __future__ import annotations
 
@@ -16,14 +16,14 @@ from quadfmu.scenarios.fmpy_cli import fmpy_args, fmpy_command, value_literal
 from quadfmu.scenarios.runner import read_result
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-README_SECTION = REPO_ROOT / "README.md"
+SCENARIOS_PAGE = REPO_ROOT / "docs" / "scenarios.md"  # the page that owns these commands
 
 
-def readme_commands() -> dict[str, str]:
-    """scenario name -> the `fmpy simulate` line the README gives for it."""
+def documented_commands() -> dict[str, str]:
+    """scenario name -> the `fmpy simulate` line the scenarios page gives for it."""
     commands = {}
-    text = README_SECTION.read_text()
-    section = text.split("### With the plain fmpy command line", 1)[1].split("\n### ", 1)[0]
+    text = SCENARIOS_PAGE.read_text()
+    section = text.split("## With the plain fmpy command line", 1)[1].split("\n## ", 1)[0]
     for line in section.splitlines():
         if line.startswith("fmpy simulate "):
             name = line.split("--output-file ")[1].split()[0].removesuffix("_out.csv")
@@ -31,8 +31,8 @@ def readme_commands() -> dict[str, str]:
     return commands
 
 
-def test_readme_gives_the_exact_fmpy_command_of_every_scenario():
-    commands = readme_commands()
+def test_docs_give_the_exact_fmpy_command_of_every_scenario():
+    commands = documented_commands()
     for name in scenario_names():
         assert commands.get(name) == fmpy_command(load_scenario(name)), name
 
@@ -42,12 +42,13 @@ def test_start_value_literals_survive_fmpys_argument_parser():
     assert float(value_literal(-1e-06)) == -1e-06 and not value_literal(-1e-06).startswith("-1e")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", scenario_names())
 def test_fmpy_cli_command_runs_and_matches_the_runner(scenario_runs, quad_fmu, tmp_path, name):
-    # the README's command, run in a folder that looks like the repository root
+    # the documented command, run in a folder that looks like the repository root
     (tmp_path / "quad.fmu").symlink_to(quad_fmu)
     (tmp_path / "scenarios").symlink_to(REPO_ROOT / "scenarios")
-    args = shlex.split(readme_commands()[name])
+    args = shlex.split(documented_commands()[name])
     assert args == fmpy_args(load_scenario(name))
     fmpy = Path(sys.executable).with_name("fmpy")
     proc = subprocess.run([str(fmpy), *args[1:]], cwd=tmp_path, capture_output=True, text=True, timeout=120)
