@@ -21,13 +21,14 @@ SCRIPTS = ("core", "fmu", "sweep", "bridge")
 RESULTS = HERE / "results.md"
 
 
-def run(name: str) -> tuple[str, float]:
+def run(name: str) -> tuple[str, float, float]:
+    load = os.getloadavg()[0]  # other work on the machine moves every figure: say how much there was
     started = time.perf_counter()
     out = subprocess.run([sys.executable, str(HERE / f"{name}.py")], capture_output=True, text=True, timeout=1800,
                          cwd=HERE.parent)
     if out.returncode != 0:
         raise SystemExit(f"benchmarks/{name}.py failed:\n{out.stderr[-3000:]}")
-    return out.stdout.rstrip(), time.perf_counter() - started
+    return out.stdout.rstrip(), time.perf_counter() - started, load
 
 
 def main(names: list[str]) -> int:
@@ -39,10 +40,11 @@ def main(names: list[str]) -> int:
     sections = {s.split("\n", 1)[0].split()[0]: "## " + s.rstrip() for s in old}
     for name in names or SCRIPTS:
         print(f"running benchmarks/{name}.py ...", file=sys.stderr)
-        output, wall = run(name)
+        output, wall, load = run(name)
         stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
         sections[name] = (f"## {name}\n\n`python benchmarks/{name}.py`, {stamp}, {wall:.0f} s, on "
-                          f"{platform.machine()} with {os.cpu_count()} cores, Python {platform.python_version()}:\n\n"
+                          f"{platform.machine()} with {os.cpu_count()} cores (load average {load:.1f} at the start), "
+                          f"Python {platform.python_version()}:\n\n"
                           f"```text\n{output}\n```")
     body = "\n\n".join(sections[n] for n in SCRIPTS if n in sections)
     RESULTS.write_text("<!-- written by benchmarks/report.py: do not edit by hand -->\n\n" + body + "\n")
