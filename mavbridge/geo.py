@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from quadfmu.core.sensors import SensorConfig
+
 EARTH_RADIUS = 6378137.0  # m, WGS-84 equatorial
 
 
@@ -17,8 +19,8 @@ class Home(NamedTuple):
     alt: float  # m above mean sea level
 
 
-# PX4 SITL's default home (interface.md).
-PX4_SITL_HOME = Home(47.397742, 8.545594, 488.0)
+# PX4 SITL's default home (interface.md): quad.fmu's, defined once in its sensor configuration.
+PX4_SITL_HOME = Home(SensorConfig.home_lat, SensorConfig.home_lon, SensorConfig.home_alt)
 
 
 def ned_to_geodetic(north: float, east: float, down: float, home: Home) -> tuple[float, float, float]:

@@ -109,7 +109,7 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
         from libcosimpy.CosimObserver import CosimObserver
     except ImportError:
-        raise CosimError("quadfmu cosim needs libcosimpy: pip install -e '.[cosim]'") from None
+        raise CosimError("quadfmu cosim needs libcosimpy: pip install 'quadfmu[cosim]'") from None
 
     log_output_level(CosimLogLevel.WARNING)
     system = system_path(system)

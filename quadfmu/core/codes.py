@@ -21,6 +21,13 @@ class Formulation(IntEnum):
     QUATERNION = 2  # Newton-Euler on a unit quaternion: no gimbal lock
 
 
+class Frame(IntEnum):
+    """Parameter `frame`: the rotor layout."""
+
+    PLUS = 1  # rotor i at body angle i * 90 deg from +x (the paper's)
+    X = 2  # rotor i at i * 90 - 45 deg
+
+
 class Integrator(IntEnum):
     """Parameter `integrator`."""
 

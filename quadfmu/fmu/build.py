@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import importlib.util
 import os
 import re
 import sys
@@ -46,6 +47,9 @@ class FmuSpec:
     # Top-level packages whose modules the FMU may carry: (name, folder). The first is vendored at
     # the root of the private package (quadfmu's layout), the others in a subfolder of their name.
     packages: tuple[tuple[str, Path], ...] = (("quadfmu", PACKAGE_ROOT),)
+    # Pure-Python libraries the FMU carries too, the modules of them that its code imports
+    # (pymap3d: the GPS output's WGS-84 conversion), found where they are installed.
+    libraries: tuple[str, ...] = ("pymap3d",)
     default_experiment: dict = field(default_factory=dict)
     documentation: Callable[[Path], None] | None = None  # writes files into the given folder
 
@@ -103,11 +107,22 @@ def _imports(path: Path, name: str) -> set[str]:
     return found
 
 
+def _library_folder(name: str) -> Path:
+    found = importlib.util.find_spec(name)
+    if found is None or not found.submodule_search_locations:
+        raise ModuleNotFoundError(f"the FMU carries the library {name!r}, which is not installed here")
+    return Path(next(iter(found.submodule_search_locations))).resolve()
+
+
+def _vendored_names(spec: FmuSpec) -> tuple[str, ...]:
+    return (*(name for name, _ in spec.packages), *spec.libraries)
+
+
 def imported_sources(spec: FmuSpec) -> list[tuple[Path, str]]:
     """The project modules the slave needs, transitively, with the __init__ of every package on the
     way: (file, path inside the vendored package). Derived, not listed, so a module added to an
     import can never be missing from the FMU."""
-    roots = dict(spec.packages)
+    roots = {**dict(spec.packages), **{name: _library_folder(name) for name in spec.libraries}}
     main = spec.packages[0][0]
     entry = spec.slave_source.resolve()
     todo = [(entry, _module_name(entry, roots))]
@@ -155,7 +170,7 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
     dest = Path(dest)
     tag = build_tag(spec)
     package = f"_{spec.model_identifier}_{tag}"
-    names = tuple(name for name, _ in spec.packages)
+    names = _vendored_names(spec)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
         tmp = Path(tmp)
         pkg = tmp / package
@@ -208,9 +223,10 @@ def _forget_build_imports(folder: Path, module: str, package: str, loaded: set) 
 def private_imports(source: str, package: str, packages: tuple[str, ...] = ("quadfmu",)) -> str:
     """Point absolute imports of the spec's packages at the vendored copy (the first at its root)."""
     main, *others = packages
-    source = re.sub(rf"^([ \t]*)from {main}\.", rf"\1from {package}.", source, flags=re.M)
+    source = re.sub(rf"^([ \t]*)from {main}([. ])", lambda m: f"{m[1]}from {package}{m[2]}", source, flags=re.M)
     for other in others:
-        source = re.sub(rf"^([ \t]*)from {other}\.", rf"\1from {package}.{other}.", source, flags=re.M)
+        source = re.sub(rf"^([ \t]*)from {other}([. ])", rf"\1from {package}.{other}\2", source, flags=re.M)
+        source = re.sub(rf"^([ \t]*)import {other}$", rf"\1from {package} import {other}", source, flags=re.M)
     return source
 
 
@@ -255,6 +271,8 @@ def model_description(spec: FmuSpec, tag: str) -> bytes:
     units = ET.SubElement(root, "UnitDefinitions")
     for name in used:
         unit = ET.SubElement(units, "Unit", {"name": name})
+        if UNITS[name] is None:  # not a product of integer powers of SI units (noise densities)
+            continue
         base = dict(UNITS[name])
         factor = base.pop("factor", None)
         attrib = {k: str(e) for k, e in base.items()}

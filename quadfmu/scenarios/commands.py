@@ -192,7 +192,7 @@ def _sweep(args) -> int:
         import tqdm  # noqa: F401
     except ImportError as error:
         raise UsageError(f"quadfmu sweep needs the sweep extra ({error.name} is missing): "
-                         "pip install -e '.[sweep]'") from None
+                         "pip install 'quadfmu[sweep]'") from None
     from .design import design
     from .plots import plot_sweep
     from .spec import load_scenario
