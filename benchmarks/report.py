@@ -21,14 +21,16 @@ SCRIPTS = ("core", "fmu", "sweep", "bridge")
 RESULTS = HERE / "results.md"
 
 
-def run(name: str) -> tuple[str, float, float]:
+def run(name: str) -> tuple[str, str, float, float]:
+    """(output, start time, wall seconds, load average at the start) of one benchmark script."""
     load = os.getloadavg()[0]  # other work on the machine moves every figure: say how much there was
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     started = time.perf_counter()
     out = subprocess.run([sys.executable, str(HERE / f"{name}.py")], capture_output=True, text=True, timeout=1800,
                          cwd=HERE.parent)
     if out.returncode != 0:
         raise SystemExit(f"benchmarks/{name}.py failed:\n{out.stderr[-3000:]}")
-    return out.stdout.rstrip(), time.perf_counter() - started, load
+    return out.stdout.rstrip(), stamp, time.perf_counter() - started, load
 
 
 def main(names: list[str]) -> int:
@@ -40,9 +42,8 @@ def main(names: list[str]) -> int:
     sections = {s.split("\n", 1)[0].split()[0]: "## " + s.rstrip() for s in old}
     for name in names or SCRIPTS:
         print(f"running benchmarks/{name}.py ...", file=sys.stderr)
-        output, wall, load = run(name)
-        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-        sections[name] = (f"## {name}\n\n`python benchmarks/{name}.py`, {stamp}, {wall:.0f} s, on "
+        output, stamp, wall, load = run(name)
+        sections[name] = (f"## {name}\n\n`python benchmarks/{name}.py`, started {stamp}, {wall:.0f} s, on "
                           f"{platform.machine()} with {os.cpu_count()} cores (load average {load:.1f} at the start), "
                           f"Python {platform.python_version()}:\n\n"
                           f"```text\n{output}\n```")
