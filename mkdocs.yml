@@ -26,6 +26,8 @@ nav:
   - Scenarios and sweeps: scenarios.md
   - MAVLink and ground stations: mavlink.md
   - Gateway and co-simulation: gateway.md
+  - Real autopilots (PX4, ArduPilot): autopilots.md
+  - "Air: drag, wind, turbulence, ground effect": air.md
   - Python API: api.md
   - Benchmarks: benchmarks.md
   - Development: development.md

@@ -2,6 +2,7 @@
 
     mavbridge [--fmu quad.fmu] [--out udpout:127.0.0.1:14550 ...] [--sysid 1] [--instances N]
               [--speed 1.0] [--step 0.004] [--home LAT,LON,ALT] [--tlog PATH] [--signing-key HEX]
+              [--wind N,E,D] [--turbulence SIGMA[,SIGMA_Z]]
     mavbridge --autopilot px4|ardupilot [--vehicle iris|paper] [--frame plus|x] [--instances K]
               [--speed S] [--launch PATH] [--autopilot-params FILE] [--sensor-noise] [--seed N]
 
@@ -21,6 +22,7 @@ import math
 import sys
 from pathlib import Path
 
+from .air import air_start_values, parse_turbulence, parse_wind  # air (issue 13)
 from .codec import parse_signing_key
 from .geo import PX4_SITL_HOME, Home
 from .link import parse_endpoint
@@ -167,7 +169,9 @@ def make_parser() -> argparse.ArgumentParser:
                             "ArduPilot (the ones their stock parameters fly)")
     plant.add_argument("--frame", type=_frame, help="plus or x (default: the vehicle's)")
     plant.add_argument("--rate", type=_rate, help="physics rate in Hz (default: PX4 250, ArduPilot 1200)")
-    plant.add_argument("--sensor-noise", action="store_true", help="noisy sensors with bias random walk")
+    plant.add_argument("--sensor-noise", action=argparse.BooleanOptionalAction,
+                       help="sensor noise with bias random walk (default: on for PX4, whose validators fail "
+                            "readings that never change; off for ArduPilot, which makes its own sensors)")
     plant.add_argument("--seed", type=_int_in(0, 2**31 - 1, "seed"), default=0, help="sensor-noise seed")
     plant.add_argument("--launch", type=_existing, metavar="PATH",
                        help="also start the autopilot: PX4's SITL folder (bin/px4, etc/) or the arducopter binary")
@@ -177,6 +181,11 @@ def make_parser() -> argparse.ArgumentParser:
                             "px4_paper.params")
     plant.add_argument("--workdir", type=Path, help="with --launch: where the autopilots run (default: a temporary "
                                                     "folder)")
+    # air (issue 13)
+    p.add_argument("--wind", type=parse_wind, metavar="N,E,D",
+                   help="steady wind: the air's velocity in m/s north, east, down (turns drag on; docs/air.md)")
+    p.add_argument("--turbulence", type=parse_turbulence, metavar="SIGMA[,SIGMA_Z]",
+                   help="Dryden turbulence intensity in m/s, horizontal [and vertical] (turns drag on)")
     return p
 
 
@@ -197,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         from .plant.run import run_plant
 
         return run_plant(args)
-    used = [n for n in _PLANT_ONLY if getattr(args, n) is not None] + (["sensor_noise"] if args.sensor_noise else [])
+    used = [n for n in (*_PLANT_ONLY, "sensor_noise") if getattr(args, n) is not None]
     if used:
         parser.error(f"--{used[0].replace('_', '-')} needs --autopilot px4 or ardupilot")
     if args.sysid is None:
@@ -212,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     options = BridgeOptions(fmu=args.fmu, outs=args.out, sysid=args.sysid, instances=args.instances,
                             first_instance=args.first_instance, speed=args.speed, step=args.step,
                             home=args.home or PX4_SITL_HOME, tlog=args.tlog, signing_key=args.signing_key,
-                            duration=args.duration)
+                            duration=args.duration,
+                            parameters=air_start_values(args.wind, args.turbulence))  # air (issue 13)
     try:
         bridge = Bridge(options)
     except (OSError, ValueError) as error:

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from . import dynamics_el, dynamics_quat
+from .aero import air_enabled, air_outputs  # air (issue 13)
 from .attitude_pid import attitude_control
 from .codes import Formulation, Integrator, Mode
 from .errors import DivergenceError, InputError, SingularityError
@@ -41,6 +42,7 @@ from .states import (
     el_to_quaternion_state,
     quaternion_to_el_state,
 )
+from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
 
 MODES = tuple(Mode)
 OPEN_LOOP_MODES = (Mode.ROTOR_SPEEDS, Mode.MOTORS)  # the inputs command the rotors directly
@@ -61,6 +63,7 @@ class Inputs:
     position_ref: tuple = (0.0, 0.0, 0.0)
     efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
     motors: tuple = (0.0, 0.0, 0.0, 0.0)  # mode 3: normalised commands in [0, 1], clamped there
+    wind: tuple = (0.0, 0.0, 0.0)  # air (issue 13): the air's velocity, ENU (m/s)
 
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
@@ -85,6 +88,10 @@ class Inputs:
                 raise InputError(f"efficiency{i + 1}", e, "must be >= 0")
         if self.thrust_ref < 0.0:
             raise InputError("thrust_ref", self.thrust_ref, "must be >= 0 (0 = hold the weight)")
+        # air (issue 13)
+        for name, v in zip(("wind_x", "wind_y", "wind_z"), self.wind):
+            if not math.isfinite(v):
+                raise InputError(name, v)
 
 
 @dataclass
@@ -128,6 +135,8 @@ class Vehicle:
                 raise InputError(name + "0", value, "initial value must be finite")
         if not self.quaternion:
             check_euler_regular(initial[7])
+        self.turbulence = None  # air (issue 13)
+        self._setup_air()
         self.reset()
 
     # --- state ------------------------------------------------------------------------
@@ -145,6 +154,11 @@ class Vehicle:
         self.landed = False
         self.held = None  # last controller command ((w1..w4), saturated), held between samples
         self._open_loop = None  # the open-loop command of the current advance() call
+        # air (issue 13)
+        self.wind = (0.0, 0.0, 0.0)  # air velocity of the last step: input wind plus gust
+        self.gust = (0.0, 0.0, 0.0)  # the turbulence part of it
+        if self.turbulence is not None:
+            self.turbulence.reset()
         if self.params.ground_contact:
             self._ground()
         self.sensors.reset()
@@ -158,6 +172,9 @@ class Vehicle:
             "wrench": list(self.wrench), "landed": self.landed,
             "held": None if self.held is None else [list(self.held[0]), self.held[1]],
             "sensors": self.sensors.snapshot(),
+            # air (issue 13)
+            "wind": list(self.wind), "gust": list(self.gust),
+            "turbulence": None if self.turbulence is None else self.turbulence.snapshot(),
         }
 
     def restore(self, snap: dict) -> None:
@@ -174,6 +191,11 @@ class Vehicle:
         held = snap["held"]
         self.held = None if held is None else (tuple(held[0]), held[1])
         self.sensors.restore(snap["sensors"])
+        # air (issue 13)
+        self.wind = tuple(snap.get("wind", (0.0, 0.0, 0.0)))
+        self.gust = tuple(snap.get("gust", (0.0, 0.0, 0.0)))
+        if self.turbulence is not None and snap.get("turbulence") is not None:
+            self.turbulence.restore(snap["turbulence"])
 
     # --- stepping -----------------------------------------------------------------------
     def advance(self, inputs: Inputs, duration: float) -> None:
@@ -207,7 +229,8 @@ class Vehicle:
         lagged = self._lagged()
         while end - self.t > slack:
             open_loop = inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack
-            if p.integrator == Integrator.RK45 and open_loop and not lagged:
+            # air: gusts need the grid
+            if p.integrator == Integrator.RK45 and open_loop and not lagged and self.turbulence is None:
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
                 target = end if inputs.mode in OPEN_LOOP_MODES else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
@@ -232,6 +255,7 @@ class Vehicle:
         self.params = params
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(params)
+        self._setup_air()  # air (issue 13)
 
     def _lagged(self) -> bool:
         return self.params.motor_tau_up > 0.0 or self.params.motor_tau_down > 0.0
@@ -269,6 +293,9 @@ class Vehicle:
             wrench = self._wrench(*speeds, inputs)
         self.omega_applied = speeds
         self.wrench = wrench
+        if self.turbulence is not None or self._air:  # air (issue 13): the wind and the rotor speeds too
+            self._air_velocity(inputs)
+            wrench = self._rhs_input(wrench)
         s = self.state
         if self._fixed_step is not None:
             s = self._fixed_step(self._rhs, s, wrench, h)
@@ -288,6 +315,30 @@ class Vehicle:
         if p.ground_contact:
             self._ground()
         return bool(saturated)
+
+    # --- air (issue 13) -----------------------------------------------------------------
+    def _setup_air(self) -> None:
+        p = self.params
+        self._air = air_enabled(p)
+        if self.turbulence is not None and self.turbulence.seed == p.turbulence_seed:
+            self.turbulence.set_params(p)
+        elif turbulence_enabled(p) or self.turbulence is not None:  # (a new seed: its stream from now on)
+            self.turbulence = Turbulence(p)
+            self.turbulence.states_at(getattr(self, "steps", 0))
+
+    def _rhs_input(self, wrench: tuple) -> tuple:
+        """What the right-hand side takes: the wrench, plus the air and the rotor speeds with drag or
+        ground effect on (core.aero)."""
+        return (*wrench, *self.wind, sum(self.omega_applied)) if self._air else wrench
+
+    def _air_velocity(self, inputs: Inputs) -> tuple:
+        """The air's velocity over this step: input wind plus the gust of the current grid step."""
+        wx, wy, wz = inputs.wind
+        if self.turbulence is not None:
+            self.gust = gx, gy, gz = self.turbulence.gust_at(self.steps, wx, wy)
+            wx, wy, wz = wx + gx, wy + gy, wz + gz
+        self.wind = (wx, wy, wz)
+        return self.wind
 
     def _wrench(self, w1, w2, w3, w4, inputs: Inputs) -> tuple:
         p = self.params
@@ -354,11 +405,12 @@ class Vehicle:
         for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l, p.frame), start=1):
             out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
         out.update(self.sensors.readings(self.acceleration(), p.g, rot, (wp, wq, wr), self.sensor_config.home_alt + z))
+        out.update(air_outputs(p, z, (vx, vy, vz), rot, self.wind, self.gust, sum(self.omega_applied)))  # air
         return out
 
     def acceleration(self) -> tuple:
         """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
-        a = self._rhs(self.state, self.wrench)[VELOCITY]
+        a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
         if self.landed and a[2] <= 0.0:
             return (0.0, 0.0, 0.0)
         return a

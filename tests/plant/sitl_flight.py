@@ -28,6 +28,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from mavbridge.air import air_start_values, parse_turbulence, parse_wind
 from mavbridge.plant.launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4
 from mavbridge.plant.lockstep import Plant, PlantOptions
 
@@ -122,8 +123,10 @@ class Flight:
     def __init__(self, args, autopilot: str) -> None:
         self.args = args
         self.tmp = Path(tempfile.mkdtemp(prefix=f"{autopilot}_"))
+        air = {**air_start_values(args.wind, args.turbulence),
+               **{k: float(v) for k, v in (item.split("=", 1) for item in args.param)}}
         self.plant = Plant(PlantOptions(autopilot=autopilot, fmu=args.fmu, vehicle=args.vehicle, frame=args.frame,
-                                        speed=args.speed, sensor_noise=args.noise))
+                                        speed=args.speed, sensor_noise=args.noise, parameters=air))
         self.vehicle = self.plant.vehicles[0]
         self.thread = threading.Thread(target=self.plant.run, daemon=True)
         self.proc: subprocess.Popen | None = None
@@ -140,6 +143,11 @@ class Flight:
 
     def truth(self) -> dict:
         return self.vehicle.outputs
+
+    def on_ground(self) -> bool:
+        """Resting on the FMU's ground plane, which sets height and vertical speed to exactly 0."""
+        o = self.truth()
+        return o["z"] == 0.0 and o["vz"] == 0.0
 
     def north_east_up(self) -> tuple[float, float, float]:
         o = self.truth()
@@ -238,22 +246,14 @@ def px4_mission(args) -> dict:
         g = f.gcs = Gcs(url)
         f.wait("heartbeat", lambda: g.heartbeat() is not None, 30)
         home_lat, home_lon = f.truth()["gps_lat"], f.truth()["gps_lon"]
-        # Arm as soon as PX4 agrees (EKF ready, ~6 s of simulated time); ask again every second.
-        next_try = 0.0
-
-        def armed() -> bool:
-            nonlocal next_try
-            if not g.armed() and time.monotonic() > next_try:
-                g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-                next_try = time.monotonic() + 1.0
-            return g.armed()
-
-        f.wait("armed", armed, 60)
+        _arm(f, g, 60)  # as soon as PX4 agrees (EKF ready, ~6 s of simulated time)
         result["armed_at"] = f.t
         g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)
         f.wait("at 2.5 m", lambda: f.north_east_up()[2] > 2.3, 30)
         f.wait("takeoff over", lambda: g.heartbeat().custom_mode == (PX4_AUTO << 16 | PX4_LOITER << 24), 30)
+        hold_start = f.t
         result["hold_error"] = f.hold(10.0, lambda: abs(f.north_east_up()[2] - 2.5))
+        result["hold_track"] = [p[3] for p in f.track if p[0] >= hold_start][::5]
         if args.stall:
             result["stall"] = stall_autopilot(f)
         # The mission: a waypoint 10 m north facing east, then land there.
@@ -273,12 +273,14 @@ def px4_mission(args) -> dict:
 
         f.wait("mission mode", in_mission, 10)
         f.wait("10 m north", lambda: f.north_east_up()[0] > 9.0, 40)
-        f.wait("landed", lambda: f.truth()["landed"], 40)
+        f.wait("landed", f.on_ground, 40)
         result["landing_point"] = f.north_east_up()
         result["yaw_at_landing"] = f.yaw_ned()
         f.wait("disarmed", lambda: not g.armed(), 30)
         result["max_up"] = max(p[3] for p in f.track)
         result["texts"] = g.texts[-30:]
+        if args.logs:
+            result["logs"] = f.log_tail()
         result["ok"] = True
     except Exception as error:  # noqa: BLE001 - reported to the test with the logs
         result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(),
@@ -408,8 +410,7 @@ def _arm(f: Flight, g: Gcs, sim_timeout: float) -> None:
     f.wait("armed", armed, sim_timeout)
 
 
-def _guided(f: Flight, g: Gcs) -> dict:
-    out: dict = {}
+def _takeoff_guided(f: Flight, g: Gcs, altitude: float) -> None:
     # A mode asked for before start-up settles is replaced (shared/sitl/README.md): ask until it holds,
     # and arm only once the EKF uses GPS (GUIDED refuses to arm before).
     next_try = 0.0
@@ -424,9 +425,14 @@ def _guided(f: Flight, g: Gcs) -> dict:
 
     f.wait("GUIDED", guided, 60)
     _arm(f, g, 90)
-    out["armed_at"] = f.t
-    g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
-    f.wait("at 5 m", lambda: f.north_east_up()[2] > 4.7, 30)
+    g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
+    f.wait(f"at {altitude:g} m", lambda: f.north_east_up()[2] > altitude - 0.3, 30)
+
+
+def _guided(f: Flight, g: Gcs) -> dict:
+    out: dict = {}
+    _takeoff_guided(f, g, 5.0)
+    out["armed_at"] = next(t for t, what in f.events if what == "armed")
     out["hold_error"] = f.hold(3.0, lambda: abs(f.north_east_up()[2] - 5.0))
     g.command(mavutil.mavlink.MAV_CMD_CONDITION_YAW, 90.0, 45.0, 1, 0)  # heading east, 45 deg/s
     f.wait("facing east", lambda: abs((f.yaw_ned() - 90.0 + 180.0) % 360.0 - 180.0) < 5.0, 20)
@@ -436,11 +442,23 @@ def _guided(f: Flight, g: Gcs) -> dict:
                                                   10.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
     f.wait("10 m north", lambda: abs(f.north_east_up()[0] - 10.0) < 0.5 and abs(f.north_east_up()[2] - 5.0) < 0.5, 40)
     g.set_mode(AP_LAND)
-    f.wait("landed", lambda: f.truth()["landed"], 40)
+    f.wait("landed", f.on_ground, 40)
     out["landing_point"] = f.north_east_up()
-    f.wait("disarmed", lambda: not g.armed(), 30)
+    out["auto_disarm"] = _disarm_after_landing(f, g)
     out["max_up"] = max(p[3] for p in f.track)
     return out
+
+
+def _disarm_after_landing(f: Flight, g: Gcs) -> bool:
+    """Wait for the autopilot's land detector to disarm; after 15 s of simulated time, disarm by
+    command (in gusty wind ArduCopter's detector can keep waiting). True if it disarmed by itself."""
+    try:
+        f.wait("disarmed", lambda: not g.armed(), 15)
+        return True
+    except FlightError:
+        g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+        f.wait("disarmed by command", lambda: not g.armed(), 10)
+        return False
 
 
 def _stabilize(f: Flight, g: Gcs, rc) -> dict:
@@ -470,7 +488,7 @@ def _stabilize(f: Flight, g: Gcs, rc) -> dict:
             max(-1.0, min(1.0, math.cos(f.truth()["phi"]) * math.cos(f.truth()["theta"]))))))
         out["max_up"] = max(p[3] for p in f.track)
         sticks["throttle"] = 1250
-        f.wait("down again", lambda: f.truth()["landed"], 40)
+        f.wait("down again", f.on_ground, 40)
         sticks["throttle"] = 1000
         g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
         f.wait("disarmed", lambda: not g.armed(), 20)
@@ -491,7 +509,142 @@ def isolate(args) -> None:
     Path(args.fmu).write_bytes(fmu)
 
 
-SCENARIOS = {"px4-mission": px4_mission, "ardupilot": ardupilot_flight}
+def hover(args) -> dict:
+    """Take off and hover `--hover` s: simulated seconds per wall second and the plant's CPU share there."""
+    f = Flight(args, args.autopilot)
+    result: dict = {"events": f.events}
+    try:
+        f.thread.start()
+        if args.autopilot == "px4":
+            f.proc = start_px4(PX4_DIR, 0, f.tmp)
+            g = f.gcs = Gcs("udpin:127.0.0.1:14550")
+            f.wait("heartbeat", lambda: g.heartbeat() is not None, 30)
+            _arm(f, g, 60)
+            g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)
+            f.wait("airborne", lambda: f.north_east_up()[2] > 2.3, 30)
+        else:
+            defaults = default_ardupilot_defaults(ARDUCOPTER, f.vehicle.frame)
+            f.proc = start_ardupilot(ARDUCOPTER, 0, f.tmp, defaults, speedup=100 if args.speed == 0 else args.speed)
+            g = f.gcs = _connect("tcp:127.0.0.1:5760", f)
+            f.wait("heartbeat", lambda: g.heartbeat() is not None, 30)
+            _takeoff_guided(f, g, 5.0)
+        t0, wall0, cpu0 = f.t, time.monotonic(), f.plant.cpu_time()
+        busy0 = f.vehicle.busy
+        result["hover_error"] = f.hold(args.hover, lambda: abs(f.north_east_up()[2] - (2.5 if args.autopilot == "px4"
+                                                                                      else 5.0)))
+        wall = time.monotonic() - wall0
+        result.update(sim=f.t - t0, wall=wall, real_time_factor=(f.t - t0) / wall,
+                      plant_cpu_share=(f.plant.cpu_time() - cpu0) / wall,
+                      plant_busy_share=(f.vehicle.busy - busy0) / wall, ok=True)
+    except Exception as error:  # noqa: BLE001 - reported with the logs
+        result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(),
+                      logs=f.log_tail())
+    result["stats"] = f.close()
+    return result
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (Linux /proc), whatever its threads."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _until(what: str, condition, wall_timeout: float, procs) -> None:
+    deadline = time.monotonic() + wall_timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise FlightError(f"{what}: not within {wall_timeout} s")
+        for proc in procs:
+            if proc.poll() is not None:
+                raise FlightError(f"{what}: {proc.args[0]} exited with {proc.returncode}")
+        time.sleep(0.02)
+
+
+def hover_process(args) -> dict:
+    """As `hover`, but with the plant as users run it: `mavbridge --autopilot ...` in its own process.
+    Simulated time is the autopilot's (time_boot_ms of its telemetry); the plant's CPU is its process's."""
+    tmp = Path(tempfile.mkdtemp(prefix="hover_"))
+    result: dict = {}
+    procs: list[subprocess.Popen] = []
+    g = None
+    try:
+        plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", args.autopilot, "--fmu", args.fmu,
+                                  "--speed", str(args.speed), "-q"], stdout=open(tmp / "plant.log", "w"),  # noqa: SIM115
+                                 stderr=subprocess.STDOUT)
+        procs.append(plant)
+        height = 2.5 if args.autopilot == "px4" else 5.0
+        if args.autopilot == "px4":
+            procs.append(start_px4(PX4_DIR, 0, tmp))
+            g = Gcs("udpin:127.0.0.1:14550")
+        else:
+            defaults = default_ardupilot_defaults(ARDUCOPTER, 1)
+            procs.append(start_ardupilot(ARDUCOPTER, 0, tmp, defaults, speedup=100 if args.speed == 0 else args.speed))
+            time.sleep(0.5)
+            g = Gcs("tcp:127.0.0.1:5760")
+        _until("heartbeat", lambda: g.heartbeat() is not None, 60, procs)
+        if args.autopilot == "ardupilot":  # its telemetry streams start when a ground station asks for them
+            g.conn.mav.request_data_stream_send(g.target, 1, mavutil.mavlink.MAV_DATA_STREAM_ALL, 10, 1)
+        next_try = 0.0
+
+        def asked(ok, ask) -> bool:
+            nonlocal next_try
+            if not ok() and time.monotonic() > next_try:
+                ask()
+                next_try = time.monotonic() + 1.0
+            return ok()
+
+        if args.autopilot == "ardupilot":  # a mode asked for before start-up settles (~5 s) is replaced
+            _until("settled", lambda: "GLOBAL_POSITION_INT" in g.latest
+                   and g.latest["GLOBAL_POSITION_INT"].time_boot_ms > 6000, 120, procs)
+            _until("GUIDED", lambda: asked(lambda: g.heartbeat().custom_mode == AP_GUIDED,
+                                           lambda: g.set_mode(AP_GUIDED)), 120, procs)
+        _until("armed", lambda: asked(g.armed, lambda: g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)),
+               180, procs)
+        if args.autopilot == "px4":  # param 7 is an altitude above sea level there: NaN takes 2.5 m above home
+            g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+        else:
+            g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, height)
+
+        def altitude() -> float:
+            m = g.latest.get("GLOBAL_POSITION_INT")
+            return m.relative_alt / 1000.0 if m else 0.0
+
+        _until("airborne", lambda: altitude() > height - 0.3, 120, procs)
+
+        def clock() -> float:
+            return g.latest["GLOBAL_POSITION_INT"].time_boot_ms / 1000.0
+
+        time.sleep(1.0)  # past the climb
+        t0, wall0, cpu0 = clock(), time.monotonic(), _cpu_seconds(plant.pid)
+        errors = [0.0]
+
+        def hovered() -> bool:
+            errors.append(abs(altitude() - height))
+            return clock() - t0 >= args.hover
+
+        _until("hovered", hovered, 600, procs)
+        worst = max(errors)
+        wall = time.monotonic() - wall0
+        result.update(sim=clock() - t0, wall=wall, real_time_factor=(clock() - t0) / wall,
+                      plant_cpu_share=(_cpu_seconds(plant.pid) - cpu0) / wall, hover_error=worst, ok=True)
+    except Exception as error:  # noqa: BLE001 - reported with the logs
+        logs = "\n".join(p.read_text(errors="replace")[-2000:] for p in sorted(tmp.rglob("*.log")))
+        result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(), logs=logs,
+                      texts=g.texts[-20:] if g else [], acks=g.acks[-10:] if g else [],
+                      mode=g.heartbeat().custom_mode if g and g.heartbeat() else None)
+    finally:
+        if g is not None:
+            g.close()
+        for proc in procs:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    return result
+
+
+SCENARIOS = {"px4-mission": px4_mission, "ardupilot": ardupilot_flight, "hover": hover, "hover-process": hover_process}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -501,10 +654,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--vehicle")
     p.add_argument("--frame", type=int)
     p.add_argument("--speed", type=float, default=0.0)
-    p.add_argument("--noise", action="store_true")
+    p.add_argument("--noise", action=argparse.BooleanOptionalAction, help="default: the autopilot's")
     p.add_argument("--mavproxy", action="store_true")
     p.add_argument("--stall", action="store_true")
     p.add_argument("--stabilize", action="store_true")
+    p.add_argument("--logs", action="store_true", help="keep the autopilot's log in the result")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="an FMU start value")
+    p.add_argument("--wind", type=parse_wind, help="N,E,D m/s (mavbridge --wind)")
+    p.add_argument("--turbulence", type=parse_turbulence, help="SIGMA[,SIGMA_Z] m/s (mavbridge --turbulence)")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="hover: which autopilot")
+    p.add_argument("--hover", type=float, default=60.0, help="hover: seconds of simulation time")
     args = p.parse_args(argv)
     if os.environ.get("QUADFMU_NETNS") == "1":
         isolate(args)
