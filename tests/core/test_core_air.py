@@ -18,6 +18,7 @@ ALL_AIR = dict(rotor_drag=1.2e-4, drag_area_x=0.012, drag_area_y=0.015, drag_are
 
 
 # --- drag: closed forms -----------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("formulation", [1, 2])
 def test_dash_reaches_the_closed_form_terminal_speed(formulation):
     """Pitched by theta with the weight held (thrust m g / cos theta) and isotropic drag area A, level flight
@@ -206,6 +207,7 @@ def test_air_off_keeps_the_vacuum_right_hand_side(formulation):
 
 
 # --- one formula, every path ------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("formulation", [1, 2])
 def test_batch_equals_vehicle_with_every_effect_on(formulation):
     p = Params(**ALL_AIR, formulation=formulation)

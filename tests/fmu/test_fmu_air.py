@@ -14,6 +14,7 @@ START = {"mode": 2, "z_ref": 1.0, "x_ref": 0.5, "wind_x": 4.0, "wind_y": -1.0, *
 SCHEDULE = ((1.0, {"wind_x": 7.0, "wind_z": 0.5}), (1.5, {"turbulence_intensity": 0.5}))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("formulation", [1, 2])
 def test_fmu_with_air_equals_the_core(quad, formulation):
     start = {**START, "formulation": formulation}

@@ -258,6 +258,7 @@ def test_the_autopilots_ccw_motors_yaw_the_vehicle_nose_right(quad, profile, fra
 
 
 # --- command line -------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_plant_options_without_a_plant_are_refused_by_name():
     proc = subprocess.run([sys.executable, "-m", "mavbridge", "--vehicle", "iris"], capture_output=True, text=True,
                           timeout=30, cwd=str(Path(__file__).resolve().parents[2]))

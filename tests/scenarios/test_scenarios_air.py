@@ -15,6 +15,8 @@ from quadfmu.scenarios.plots import plot_scenario
 from quadfmu.scenarios.records import ok_row
 from quadfmu.scenarios.references import REFERENCE_VARIABLES, compare, read_reference
 
+pytestmark = pytest.mark.slow  # each air scenario runs through fmpy: outside `-m "not slow"`
+
 AIR = ("air/wind_hover", "air/dash", "air/ground_effect")
 # the overrides that switch each scenario's effect off
 OFF = {
