@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 from pathlib import Path
 
 
 def _build(args: argparse.Namespace) -> int:
     from .fmu.build import build_fmu, spec_named
 
-    models = ["quad"] if not args.gateway or args.all else []
+    models = ["quad"] if not (args.gateway or args.native) or args.all else []
     if args.gateway or args.all:
         models.append("mavlink_gateway")
     try:
@@ -18,16 +19,25 @@ def _build(args: argparse.Namespace) -> int:
     except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
         print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
         return 2
+    builders = [(f"{spec.model_identifier}.fmu", partial(build_fmu, spec)) for spec in specs]
+    if args.native:  # not part of --all: it needs a C compiler
+        from .native.build import build_native
+
+        builders.append(("quad_native.fmu", build_native))
     out = Path(args.output) if args.output else Path.cwd()
-    if len(specs) > 1 and out.suffix == ".fmu":
-        print(f"quadfmu build: --output {out} names one file; --all writes two FMUs, give a folder", file=sys.stderr)
+    if len(builders) > 1 and out.suffix == ".fmu":
+        print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",
+              file=sys.stderr)
         return 2
-    for spec in specs:
-        target = out / f"{spec.model_identifier}.fmu" if out.is_dir() or out.suffix != ".fmu" else out
+    for name, build in builders:
+        target = out / name if out.is_dir() or out.suffix != ".fmu" else out
         try:
-            print(f"wrote {build_fmu(spec, target)}")
+            print(f"wrote {build(target)}")
         except OSError as error:  # an unwritable or impossible --output
             print(f"quadfmu build: cannot write {target}: {error}", file=sys.stderr)
+            return 2
+        except RuntimeError as error:  # quad_native: no C compiler, or it failed
+            print(f"quadfmu build: {error}", file=sys.stderr)
             return 2
     return 0
 
@@ -58,7 +68,10 @@ def make_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build", help="build quad.fmu (and/or mavlink_gateway.fmu)")
     build.add_argument("-o", "--output", help="FMU path or folder (default: the current directory)")
     build.add_argument("--gateway", action="store_true", help="build mavlink_gateway.fmu (instead of quad.fmu)")
-    build.add_argument("--all", action="store_true", help="build both FMUs")
+    build.add_argument("--native", action="store_true",
+                       help="build quad_native.fmu, the model compiled to C (needs a C compiler)")
+    build.add_argument("--all", action="store_true", help="build quad.fmu and mavlink_gateway.fmu (add --native for "
+                                                          "all three)")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
     cosim.add_argument("system", help="a .ssd file, a folder with SystemStructure.ssd, or a shipped system's name "

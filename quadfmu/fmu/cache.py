@@ -38,3 +38,15 @@ def cached_fmu(spec: FmuSpec | str = "quad", announce: Callable[[str], None] | N
             announce(f"building {path} (first use of this version of {spec.model_identifier}.fmu)")
         build_fmu(spec, path)  # writes a per-process temporary file and renames it: races are harmless
     return path
+
+
+def cached_native(announce: Callable[[str], None] | None = None) -> Path:
+    """quad_native.fmu from the cache, keyed by its own build tag (a hash of its generated C)."""
+    from ..native.build import build_native, native_tag
+
+    path = cache_dir() / f"quad_native-{native_tag()}.fmu"
+    if not path.is_file():
+        if announce is not None:
+            announce(f"building {path} (first use of this version of quad_native.fmu)")
+        build_native(path)
+    return path
