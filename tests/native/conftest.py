@@ -11,6 +11,15 @@ from fmpy import extract
 from quadfmu.native.build import build_native, compiler
 
 
+def pytest_collection_modifyitems(items):
+    """Every test here needs quad_native.fmu compiled (about 8 s of CPU) or the generator: all are
+    `slow`, so `pytest -m "not slow"` stays the fast inner loop; CI runs them."""
+    here = str(__file__).rsplit("/", 1)[0]
+    for item in items:
+        if str(item.fspath).startswith(here):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def native_fmu(tmp_path_factory):
     try:
