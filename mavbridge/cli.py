@@ -161,6 +161,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="quad.fmu dynamics: 2 = quaternion (default; any attitude), 1 = the paper's Euler-Lagrange "
                         "(fails at 90 deg of pitch)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="debug messages too: why each dropped or rejected message was dropped, with its traceback")
     plant = p.add_argument_group("plant mode (a real autopilot's SITL flies quad.fmu)")
     plant.add_argument("--autopilot", choices=("builtin", "px4", "ardupilot"), default="builtin",
                        help="builtin: mavbridge's own autopilot (default); px4 / ardupilot: be that SITL's simulator "
@@ -214,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
         args.sysid = 1 + args.first_instance
     if args.sysid + args.instances - 1 > 254:
         parser.error(f"sysid {args.sysid} with {args.instances} instances goes beyond system id 254")
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="mavbridge: %(message)s",
+    level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
+    logging.basicConfig(level=level, format="mavbridge: %(message)s",
                         stream=sys.stderr)
     from .bridge import Bridge, BridgeOptions
 

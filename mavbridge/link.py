@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import logging
 import os
 import socket
 import time
 from dataclasses import dataclass
 
 from .codec import MAX_CHUNK
+
+log = logging.getLogger(__name__)
 
 LOOPBACK = "127.0.0.1"
 ANY = "0.0.0.0"
@@ -333,8 +336,9 @@ class MavutilLink(Link):
         try:
             self.conn.write(data)
             self.sent += 1
-        except Exception:  # noqa: BLE001 - a transport failure must not stop the simulation
+        except Exception:
             self.dropped += 1
+            log.debug("send failed; %d bytes dropped and counted", len(data), exc_info=True)
 
     def receive(self, budget: int) -> list[tuple[object, bytes]]:
         out = []

@@ -9,20 +9,27 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 from pathlib import Path
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .fmu.build import REPO_ROOT, build_gateway, build_quad
+    from .fmu.build import build_fmu, spec_named
 
-    builders = [("quad.fmu", build_quad)] if not (args.gateway or args.native) or args.all else []
+    models = ["quad"] if not (args.gateway or args.native) or args.all else []
     if args.gateway or args.all:
-        builders.append(("mavlink_gateway.fmu", build_gateway))
+        models.append("mavlink_gateway")
+    try:
+        specs = [spec_named(model) for model in models]
+    except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
+        print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
+        return 2
+    builders = [(f"{spec.model_identifier}.fmu", partial(build_fmu, spec)) for spec in specs]
     if args.native:  # not part of --all: it needs a C compiler
         from .native.build import build_native
 
         builders.append(("quad_native.fmu", build_native))
-    out = Path(args.output) if args.output else REPO_ROOT
+    out = Path(args.output) if args.output else Path.cwd()
     if len(builders) > 1 and out.suffix == ".fmu":
         print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",
               file=sys.stderr)
@@ -41,11 +48,14 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _cosim(args: argparse.Namespace) -> int:
-    from .cosim import CosimError, ensure_fmus, run_system
+    import tempfile
+
+    from .cosim import CosimError, prepare_system, run_system
 
     try:
-        ensure_fmus(Path(args.system))
-        result = run_system(args.system, args.stop_time, args.step, args.real_time, args.set or [])
+        with tempfile.TemporaryDirectory(prefix="quadfmu_cosim_") as workdir:
+            system = prepare_system(args.system, Path(workdir))
+            result = run_system(system, args.stop_time, args.step, args.real_time, args.set or [])
     except (CosimError, OSError) as error:  # OSError: building a missing FMU failed to write it
         print(f"quadfmu cosim: {error}", file=sys.stderr)
         return 2
@@ -61,7 +71,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadfmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     build = sub.add_parser("build", help="build quad.fmu (and/or mavlink_gateway.fmu)")
-    build.add_argument("-o", "--output", help="FMU path or folder (default: the repository root)")
+    build.add_argument("-o", "--output", help="FMU path or folder (default: the current directory)")
     build.add_argument("--gateway", action="store_true", help="build mavlink_gateway.fmu (instead of quad.fmu)")
     build.add_argument("--native", action="store_true",
                        help="build quad_native.fmu, the model compiled to C (needs a C compiler)")
@@ -69,7 +79,8 @@ def make_parser() -> argparse.ArgumentParser:
                                                           "all three)")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
-    cosim.add_argument("system", help="a .ssd file or a folder with SystemStructure.ssd (scenarios/ground_station)")
+    cosim.add_argument("system", help="a .ssd file, a folder with SystemStructure.ssd, or a shipped system's name "
+                                      "(ground_station)")
     cosim.add_argument("--real-time", action="store_true", help="pace the co-simulation in real time")
     cosim.add_argument("--stop-time", type=float, default=60.0, help="simulated seconds (default 60)")
     cosim.add_argument("--step", type=float, default=None, help="communication step in s (default: the system's)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+from .codes import Formulation, Frame, Integrator
 from .errors import ParameterError
 
 # Below this |cos(theta)| the Euler-Lagrange equations are refused: W is singular at
@@ -12,9 +13,9 @@ from .errors import ParameterError
 # singularity) is where round-off in eta_ddot reaches about 1e-10 relative.
 SINGULARITY_COS = 1e-3
 
-FORMULATIONS = {1: "euler_lagrange", 2: "quaternion"}
-FRAMES = {1: "plus", 2: "x"}
-INTEGRATORS = {1: "euler", 2: "semi_implicit_euler", 3: "rk4", 4: "rk45"}
+FORMULATIONS = {f.value: f.name.lower() for f in Formulation}
+FRAMES = {f.value: f.name.lower() for f in Frame}
+INTEGRATORS = {i.value: i.name.lower() for i in Integrator}
 
 
 @dataclass(frozen=True)
@@ -44,11 +45,11 @@ class Params:
     # Numerics
     h: float = 1e-3
     rtol: float = 1e-6
-    formulation: int = 1
-    integrator: int = 3
+    formulation: int = Formulation.EULER_LAGRANGE
+    integrator: int = Integrator.RK4
     ground_contact: bool = False
     # --- frame and motors (external autopilots, issue 9); the defaults are the paper's ---
-    frame: int = 1  # 1 = plus (the paper's), 2 = X (rotors.py)
+    frame: int = Frame.PLUS  # the paper's; Frame.X: rotors.py
     spin_direction: int = 1  # 1 = rotors 1 and 3 clockwise seen from above (the paper's), -1 = mirrored
     motor_tau_up: float = 0.0  # s, first-order motor lag while speeding up; 0 = instant
     motor_tau_down: float = 0.0  # s, while slowing down

@@ -16,6 +16,7 @@ from . import dynamics_el, dynamics_quat
 from .aero import air_enabled, air_outputs  # air (issue 13)
 from .attitude_pid import attitude_control
 from .backend import SCALAR
+from .codes import Formulation, Integrator, Mode
 from .errors import DivergenceError, InputError, SingularityError
 from .frames import (
     body_rates,
@@ -33,11 +34,19 @@ from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
 from .sensors import SensorConfig, SensorModel
-from .states import el_to_quaternion_state, quaternion_to_el_state
+from .states import (
+    BODY_RATES,
+    EULER,
+    EULER_RATES,
+    POSITION,
+    VELOCITY,
+    el_to_quaternion_state,
+    quaternion_to_el_state,
+)
 from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
 
-MODES = (0, 1, 2, 3)
-MOTOR_COMMANDS = 3  # the mode in which `motors` drive the rotors
+MODES = tuple(Mode)
+OPEN_LOOP_MODES = (Mode.ROTOR_SPEEDS, Mode.MOTORS)  # the inputs command the rotors directly
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
@@ -54,7 +63,7 @@ NEAR_POLE = 0.1
 class Inputs:
     """The FMU's inputs (interface.md), grouped."""
 
-    mode: int = 1
+    mode: int = Mode.ATTITUDE
     omega: tuple = (0.0, 0.0, 0.0, 0.0)
     eta_ref: tuple = (0.0, 0.0, 0.0)
     thrust_ref: float = 0.0
@@ -118,12 +127,12 @@ class Vehicle:
     def __post_init__(self) -> None:
         p = self.params
         self.sensors = SensorModel(self.sensor_config)
-        self.quaternion = p.formulation == 2
+        self.quaternion = p.formulation == Formulation.QUATERNION
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(p)
         self._slots = (module.VELOCITY_SLOTS, module.POSITION_SLOTS)
         n = len(module.STATE_NAMES)
-        self._fixed_step = {1: euler_kernel(n), 3: rk4_kernel(n)}.get(p.integrator)
+        self._fixed_step = {Integrator.EULER: euler_kernel(n), Integrator.RK4: rk4_kernel(n)}.get(p.integrator)
         for name, value in (("control_start_time", self.control_start_time), ("start_time", self.start_time)):
             if not math.isfinite(value):
                 raise InputError(name, value)
@@ -160,7 +169,7 @@ class Vehicle:
         if self.params.ground_contact:
             self._ground()
         self.sensors.reset()
-        self.sensors.sample(self.t, 0.0, self.state[0:3], self.state[3:6])
+        self.sensors.sample(self.t, 0.0, self.state[POSITION], self.state[VELOCITY])
 
     def snapshot(self) -> dict:
         """Everything that determines the future, as JSON-able data (floats round-trip exactly)."""
@@ -212,7 +221,7 @@ class Vehicle:
         try:
             self._advance(inputs, duration)
             self._check()
-            self.sensors.sample(self.t, duration, self.state[0:3], self.state[3:6])
+            self.sensors.sample(self.t, duration, self.state[POSITION], self.state[VELOCITY])
         except Exception:
             self.restore(before)
             raise
@@ -229,10 +238,11 @@ class Vehicle:
         self._open_loop = None
         lagged = self._lagged()
         while end - self.t > slack:
-            open_loop = inputs.mode in (0, MOTOR_COMMANDS) or self.t < self.control_start_time - slack
-            if p.integrator == 4 and open_loop and not lagged and self.turbulence is None:  # air: gusts need the grid
+            open_loop = inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack
+            # air: gusts need the grid
+            if p.integrator == Integrator.RK45 and open_loop and not lagged and self.turbulence is None:
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
-                target = end if inputs.mode in (0, MOTOR_COMMANDS) else min(end, self.control_start_time)
+                target = end if inputs.mode in OPEN_LOOP_MODES else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
                 self.t = target
                 self.steps = int((self.t - self.start_time) / h + 1e-9)
@@ -263,7 +273,7 @@ class Vehicle:
     def _open_loop_speeds(self, inputs: Inputs) -> tuple:
         """Commanded rotor speeds and saturation of modes 0 and 3 (and of 1, 2 before the controller starts)."""
         p = self.params
-        if inputs.mode == MOTOR_COMMANDS:
+        if inputs.mode == Mode.MOTORS:
             speeds = tuple(rotor_speed_for_command(c, p.omega_max, p.motor_min, p.motor_max, p.motor_expo)
                            for c in inputs.motors)
             # (c < 0) | (c > 1), not a chained comparison: the same for the finite commands validate()
@@ -277,7 +287,7 @@ class Vehicle:
 
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
-        if inputs.mode in (0, MOTOR_COMMANDS) or self.t < self.control_start_time - 1e-9 * p.h:
+        if inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - 1e-9 * p.h:
             # Open loop: the command depends on the inputs only, so once per advance() call.
             command = self._open_loop
             if command is None:
@@ -303,7 +313,7 @@ class Vehicle:
         s = self.state
         if self._fixed_step is not None:
             s = self._fixed_step(self._rhs, s, wrench, h)
-        elif p.integrator == 2:
+        elif p.integrator == Integrator.SEMI_IMPLICIT_EULER:
             s = semi_implicit_euler_step(self._rhs, s, wrench, h, *self._slots)
         elif h > 0.0:
             s, self.rk45_h, _, _ = rk45_advance(self._rhs, s, wrench, h, self.rk45_h, p.h, p.rtol)
@@ -360,9 +370,9 @@ class Vehicle:
     def _control(self, inputs: Inputs, h: float):
         p = self.params
         s = self.euler_state()
-        eta, eta_dot = s[6:9], s[9:12]
-        if inputs.mode == 2:
-            phi_ref, theta_ref, thrust = position_setpoints(s[0:3], s[3:6], eta, inputs.position_ref, p)
+        eta, eta_dot = s[EULER], s[EULER_RATES]
+        if inputs.mode == Mode.POSITION:
+            phi_ref, theta_ref, thrust = position_setpoints(s[POSITION], s[VELOCITY], eta, inputs.position_ref, p)
             eta_ref = (phi_ref, theta_ref, inputs.eta_ref[2])
         else:
             eta_ref, thrust = inputs.eta_ref, inputs.thrust_ref
@@ -377,10 +387,10 @@ class Vehicle:
         s = self.state if s is None else s
         if not all(math.isfinite(v) for v in s):
             raise DivergenceError(f"numerical divergence: state is not finite at t = {self.t:.6g}: {s}")
-        if max(abs(v) for v in s[0:3]) > MAX_POSITION or max(abs(v) for v in s[3:6]) > MAX_SPEED:
+        if max(abs(v) for v in s[POSITION]) > MAX_POSITION or max(abs(v) for v in s[VELOCITY]) > MAX_SPEED:
             raise DivergenceError(f"numerical divergence: position or velocity beyond plausible bounds at "
                                   f"t = {self.t:.6g}")
-        rates = s[10:13] if self.quaternion else s[9:12]
+        rates = s[BODY_RATES] if self.quaternion else s[EULER_RATES]
         if max(abs(v) for v in rates) > MAX_RATE:
             raise DivergenceError(f"numerical divergence: angular rate beyond {MAX_RATE} rad/s at t = {self.t:.6g}")
 
@@ -422,7 +432,7 @@ class Vehicle:
 
     def acceleration(self) -> tuple:
         """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
-        a = self._rhs(self.state, self._rhs_input(self.wrench))[3:6]  # air (issue 13): drag is felt too
+        a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
         resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
         return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
 

@@ -8,6 +8,15 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from ..core.params import Params
+from ..core.sensors import SensorConfig
+from ..core.vehicle import Inputs
+
+# Start values are the core's defaults, read here, never written twice.
+DEFAULTS = Params()
+SENSOR_DEFAULTS = SensorConfig()
+INPUT_DEFAULTS = Inputs()
+
 
 class Var(NamedTuple):
     name: str
@@ -72,25 +81,25 @@ _ENU = (("x", "east"), ("y", "north"), ("z", "up"))  # air (issue 13)
 
 QUAD_VARIABLES: tuple[Var, ...] = (
     # physical parameters
-    _p("m", "kg", 0.468, "mass"),
-    _p("g", "m/s2", 9.81, "gravitational acceleration"),
-    _p("l", "m", 0.225, "arm length, centre of mass to rotor hub"),
-    _p("k", "N.s2", 2.98e-6, "thrust coefficient, f = k w^2"),
-    _p("b", "N.m.s2", 1.14e-7, "rotor drag-torque coefficient, tau = b w^2"),
-    _p("Ixx", "kg.m2", 4.856e-3, "principal moment of inertia about body x"),
-    _p("Iyy", "kg.m2", 4.856e-3, "principal moment of inertia about body y"),
-    _p("Izz", "kg.m2", 8.801e-3, "principal moment of inertia about body z"),
-    _p("omega_max", "rad/s", 1000.0, "rotor speed limit; speeds clamp to [0, omega_max]"),
+    _p("m", "kg", DEFAULTS.m, "mass"),
+    _p("g", "m/s2", DEFAULTS.g, "gravitational acceleration"),
+    _p("l", "m", DEFAULTS.l, "arm length, centre of mass to rotor hub"),
+    _p("k", "N.s2", DEFAULTS.k, "thrust coefficient, f = k w^2"),
+    _p("b", "N.m.s2", DEFAULTS.b, "rotor drag-torque coefficient, tau = b w^2"),
+    _p("Ixx", "kg.m2", DEFAULTS.Ixx, "principal moment of inertia about body x"),
+    _p("Iyy", "kg.m2", DEFAULTS.Iyy, "principal moment of inertia about body y"),
+    _p("Izz", "kg.m2", DEFAULTS.Izz, "principal moment of inertia about body z"),
+    _p("omega_max", "rad/s", DEFAULTS.omega_max, "rotor speed limit; speeds clamp to [0, omega_max]"),
     # attitude PID (paper sec. 4) and position hold
-    _p("kp", "1/s2", 8.0, "attitude PID proportional gain (per axis)"),
-    _p("ki", "1/s3", 5.5, "attitude PID integral gain (per axis)"),
-    _p("kd", "1/s", 4.0, "attitude PID derivative gain (per axis)"),
-    _p("i_limit", "rad.s", 1.0, "anti-windup bound on the integral of the attitude error"),
-    _p("kp_xy", "1/s2", 0.4, "position hold: horizontal proportional gain"),
-    _p("kd_xy", "1/s", 1.0, "position hold: horizontal derivative gain"),
-    _p("kp_z", "1/s2", 4.0, "position hold: vertical proportional gain"),
-    _p("kd_z", "1/s", 3.0, "position hold: vertical derivative gain"),
-    _p("max_tilt", "rad", 0.35, "position hold: largest tilt it commands"),
+    _p("kp", "1/s2", DEFAULTS.kp, "attitude PID proportional gain (per axis)"),
+    _p("ki", "1/s3", DEFAULTS.ki, "attitude PID integral gain (per axis)"),
+    _p("kd", "1/s", DEFAULTS.kd, "attitude PID derivative gain (per axis)"),
+    _p("i_limit", "rad.s", DEFAULTS.i_limit, "anti-windup bound on the integral of the attitude error"),
+    _p("kp_xy", "1/s2", DEFAULTS.kp_xy, "position hold: horizontal proportional gain"),
+    _p("kd_xy", "1/s", DEFAULTS.kd_xy, "position hold: horizontal derivative gain"),
+    _p("kp_z", "1/s2", DEFAULTS.kp_z, "position hold: vertical proportional gain"),
+    _p("kd_z", "1/s", DEFAULTS.kd_z, "position hold: vertical derivative gain"),
+    _p("max_tilt", "rad", DEFAULTS.max_tilt, "position hold: largest tilt it commands"),
     # initial conditions
     _p("x0", "m", 0.0, "initial x (east)", "fixed"),
     _p("y0", "m", 0.0, "initial y (north)", "fixed"),
@@ -106,42 +115,49 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _p("dpsi0", "rad/s", 0.0, "initial yaw-angle rate", "fixed"),
     _p("control_start_time", "s", 0.0, "modes 1 and 2 act only from this time on; before, rotors take omega1..4"),
     # numerics (fixed)
-    _p("formulation", None, 1, "1 = Euler-Lagrange (paper, corrected), 2 = quaternion Newton-Euler",
+    _p("formulation", None, DEFAULTS.formulation, "1 = Euler-Lagrange (paper, corrected), 2 = quaternion Newton-Euler",
        "fixed", "Integer"),
-    _p("integrator", None, 3, "1 = explicit Euler (paper), 2 = semi-implicit Euler, 3 = RK4, 4 = adaptive RK45",
+    _p("integrator", None, DEFAULTS.integrator,
+       "1 = explicit Euler (paper), 2 = semi-implicit Euler, 3 = RK4, 4 = adaptive RK45",
        "fixed", "Integer"),
-    _p("h", "s", 0.001, "internal fixed step and controller sample period (max step for RK45)", "fixed"),
-    _p("rtol", "1", 1e-6, "RK45 relative tolerance", "fixed"),
-    _p("ground_contact", None, False, "ground plane at z = 0 (the paper has none)", "fixed", "Boolean"),
+    _p("h", "s", DEFAULTS.h, "internal fixed step and controller sample period (max step for RK45)", "fixed"),
+    _p("rtol", "1", DEFAULTS.rtol, "RK45 relative tolerance", "fixed"),
+    _p("ground_contact", None, DEFAULTS.ground_contact,
+       "ground plane at z = 0 (the paper has none)", "fixed", "Boolean"),
     # --- frame, motors and sensors for external autopilots (issue 9) ---
-    _p("frame", None, 1, "rotor layout: 1 = plus (the paper's), 2 = X (rotor i at i*90 - 45 deg)", "fixed", "Integer"),
-    _p("spin_direction", None, 1, "1 = rotors 1 and 3 spin clockwise seen from above (the paper's), -1 = mirrored",
+    _p("frame", None, DEFAULTS.frame,
+       "rotor layout: 1 = plus (the paper's), 2 = X (rotor i at i*90 - 45 deg)", "fixed", "Integer"),
+    _p("spin_direction", None, DEFAULTS.spin_direction,
+       "1 = rotors 1 and 3 spin clockwise seen from above (the paper's), -1 = mirrored",
        "fixed", "Integer"),
-    _p("motor_tau_up", "s", 0.0, "motor lag time constant while speeding up; 0 = instant"),
-    _p("motor_tau_down", "s", 0.0, "motor lag time constant while slowing down; 0 = instant"),
-    _p("motor_min", "1", 0.0, "mode 3: motor command below which a rotor makes no thrust"),
-    _p("motor_max", "1", 1.0, "mode 3: motor command that gives omega_max"),
-    _p("motor_expo", "1", 0.0, "mode 3: thrust curve (1-e) u + e u^2 of the command; 0 = thrust linear (PX4)"),
-    _p("home_lat", "deg", 47.397742, "home latitude (WGS-84) of the GPS output", "fixed"),
-    _p("home_lon", "deg", 8.545594, "home longitude (WGS-84)", "fixed"),
-    _p("home_alt", "m", 488.0, "home altitude above mean sea level (barometer and GPS)", "fixed"),
-    _p("mag_north", "T", 2.15231e-05, "earth field at home, north (WMM2025, PX4 SITL home, 2026.0)", "fixed"),
-    _p("mag_east", "T", 1.3340e-06, "earth field at home, east", "fixed"),
-    _p("mag_down", "T", 4.32900e-05, "earth field at home, down", "fixed"),
-    _p("sensor_noise", None, False, "sensor noise and bias random walk on (false: ideal sensors)", "fixed", "Boolean"),
-    _p("seed", None, 0, "seed of the sensor-noise generator", "fixed", "Integer"),
-    _p("gps_rate", "Hz", 10.0, "GPS fix rate; fixes are held in between", "fixed"),
-    _p("gyro_noise", "rad/s/sqrt(Hz)", 1.6968e-4, "gyroscope white-noise density", "fixed"),
-    _p("gyro_bias_walk", "rad/s2/sqrt(Hz)", 1.9393e-5, "gyroscope bias random walk", "fixed"),
-    _p("accel_noise", "m/s2/sqrt(Hz)", 2.0e-3, "accelerometer white-noise density", "fixed"),
-    _p("accel_bias_walk", "m/s3/sqrt(Hz)", 3.0e-3, "accelerometer bias random walk", "fixed"),
-    _p("baro_noise", "Pa", 1.2, "barometer noise per sample (1 sigma)", "fixed"),
-    _p("mag_noise", "T", 2.0e-7, "magnetometer noise per sample and axis (1 sigma)", "fixed"),
-    _p("gps_noise_h", "m", 0.05, "GPS horizontal position noise per fix (1 sigma)", "fixed"),
-    _p("gps_noise_v", "m", 0.1, "GPS vertical position noise per fix (1 sigma)", "fixed"),
-    _p("gps_vel_noise", "m/s", 0.02, "GPS velocity noise per fix and axis (1 sigma)", "fixed"),
+    _p("motor_tau_up", "s", DEFAULTS.motor_tau_up, "motor lag time constant while speeding up; 0 = instant"),
+    _p("motor_tau_down", "s", DEFAULTS.motor_tau_down, "motor lag time constant while slowing down; 0 = instant"),
+    _p("motor_min", "1", DEFAULTS.motor_min, "mode 3: motor command below which a rotor makes no thrust"),
+    _p("motor_max", "1", DEFAULTS.motor_max, "mode 3: motor command that gives omega_max"),
+    _p("motor_expo", "1", DEFAULTS.motor_expo,
+       "mode 3: thrust curve (1-e) u + e u^2 of the command; 0 = thrust linear (PX4)"),
+    _p("home_lat", "deg", SENSOR_DEFAULTS.home_lat, "home latitude (WGS-84) of the GPS output", "fixed"),
+    _p("home_lon", "deg", SENSOR_DEFAULTS.home_lon, "home longitude (WGS-84)", "fixed"),
+    _p("home_alt", "m", SENSOR_DEFAULTS.home_alt, "home altitude above mean sea level (barometer and GPS)", "fixed"),
+    _p("mag_north", "T", SENSOR_DEFAULTS.mag_north,
+       "earth field at home, north (WMM2025, PX4 SITL home, 2026.0)", "fixed"),
+    _p("mag_east", "T", SENSOR_DEFAULTS.mag_east, "earth field at home, east", "fixed"),
+    _p("mag_down", "T", SENSOR_DEFAULTS.mag_down, "earth field at home, down", "fixed"),
+    _p("sensor_noise", None, SENSOR_DEFAULTS.sensor_noise,
+       "sensor noise and bias random walk on (false: ideal sensors)", "fixed", "Boolean"),
+    _p("seed", None, SENSOR_DEFAULTS.seed, "seed of the sensor-noise generator", "fixed", "Integer"),
+    _p("gps_rate", "Hz", SENSOR_DEFAULTS.gps_rate, "GPS fix rate; fixes are held in between", "fixed"),
+    _p("gyro_noise", "rad/s/sqrt(Hz)", SENSOR_DEFAULTS.gyro_noise, "gyroscope white-noise density", "fixed"),
+    _p("gyro_bias_walk", "rad/s2/sqrt(Hz)", SENSOR_DEFAULTS.gyro_bias_walk, "gyroscope bias random walk", "fixed"),
+    _p("accel_noise", "m/s2/sqrt(Hz)", SENSOR_DEFAULTS.accel_noise, "accelerometer white-noise density", "fixed"),
+    _p("accel_bias_walk", "m/s3/sqrt(Hz)", SENSOR_DEFAULTS.accel_bias_walk, "accelerometer bias random walk", "fixed"),
+    _p("baro_noise", "Pa", SENSOR_DEFAULTS.baro_noise, "barometer noise per sample (1 sigma)", "fixed"),
+    _p("mag_noise", "T", SENSOR_DEFAULTS.mag_noise, "magnetometer noise per sample and axis (1 sigma)", "fixed"),
+    _p("gps_noise_h", "m", SENSOR_DEFAULTS.gps_noise_h, "GPS horizontal position noise per fix (1 sigma)", "fixed"),
+    _p("gps_noise_v", "m", SENSOR_DEFAULTS.gps_noise_v, "GPS vertical position noise per fix (1 sigma)", "fixed"),
+    _p("gps_vel_noise", "m/s", SENSOR_DEFAULTS.gps_vel_noise, "GPS velocity noise per fix and axis (1 sigma)", "fixed"),
     # inputs
-    _in("mode", None, 1, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold; "
+    _in("mode", None, INPUT_DEFAULTS.mode, "0 = rotor speeds from omega1..4; 1 = attitude PID; 2 = position hold; "
         "3 = motor commands motor1..4", "Integer"),
     _in("omega1", "rad/s", 0.0, "rotor 1 speed command (mode 0, and before control_start_time)"),
     _in("omega2", "rad/s", 0.0, "rotor 2 speed command"),
@@ -210,23 +226,30 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _out("gps_ve", "m/s", "GPS velocity east"),
     _out("gps_vd", "m/s", "GPS velocity down"),
     # air (issue 13): drag, wind, turbulence, ground effect (docs/air.md); each off at its default
-    _p("rotor_drag", "kg", 0.0, "rotor (induced) drag, -rotor_drag * sum(w_i) * body-horizontal airspeed "
+    _p("rotor_drag", "kg", DEFAULTS.rotor_drag,
+       "rotor (induced) drag, -rotor_drag * sum(w_i) * body-horizontal airspeed "
        "(linear rotor-drag model, Kai et al. 2017, Faessler et al. 2018); 0 = off"),
-    _p("drag_area_x", "m2", 0.0, "body drag area C_d A along body x, -rho/2 |v_a| C_d A u_x; 0 = off"),
-    _p("drag_area_y", "m2", 0.0, "body drag area C_d A along body y; 0 = off"),
-    _p("drag_area_z", "m2", 0.0, "body drag area C_d A along body z; 0 = off"),
-    _p("air_density", "kg/m3", 1.225, "air density rho (ISA sea level)"),
-    _p("turbulence_intensity", "m/s", 0.0, "Dryden turbulence sigma along and across the wind "
+    _p("drag_area_x", "m2", DEFAULTS.drag_area_x, "body drag area C_d A along body x, -rho/2 |v_a| C_d A u_x; 0 = off"),
+    _p("drag_area_y", "m2", DEFAULTS.drag_area_y, "body drag area C_d A along body y; 0 = off"),
+    _p("drag_area_z", "m2", DEFAULTS.drag_area_z, "body drag area C_d A along body z; 0 = off"),
+    _p("air_density", "kg/m3", DEFAULTS.air_density, "air density rho (ISA sea level)"),
+    _p("turbulence_intensity", "m/s", DEFAULTS.turbulence_intensity,
+       "Dryden turbulence sigma along and across the wind "
        "(MIL-F-8785C); 0 = off"),
-    _p("turbulence_intensity_z", "m/s", 0.0, "Dryden turbulence sigma, vertical; 0 = off"),
-    _p("turbulence_length", "m", 68.0, "Dryden length scale L_u = L_v (MIL-F-8785C at 10 m height: 68 m)"),
-    _p("turbulence_length_z", "m", 10.0, "Dryden length scale L_w (MIL-F-8785C: the height, 10 m)"),
-    _p("turbulence_airspeed", "m/s", 5.0, "speed carrying the frozen turbulence past the vehicle (Taylor); "
+    _p("turbulence_intensity_z", "m/s", DEFAULTS.turbulence_intensity_z, "Dryden turbulence sigma, vertical; 0 = off"),
+    _p("turbulence_length", "m", DEFAULTS.turbulence_length,
+       "Dryden length scale L_u = L_v (MIL-F-8785C at 10 m height: 68 m)"),
+    _p("turbulence_length_z", "m", DEFAULTS.turbulence_length_z,
+       "Dryden length scale L_w (MIL-F-8785C: the height, 10 m)"),
+    _p("turbulence_airspeed", "m/s", DEFAULTS.turbulence_airspeed,
+       "speed carrying the frozen turbulence past the vehicle (Taylor); "
        "set it to the mean wind speed"),
-    _p("turbulence_seed", None, 0, "seed of the turbulence noise (same seed, same gusts)", "fixed", "Integer"),
-    _p("rotor_radius", "m", 0.0, "rotor radius R for ground effect, T/T_inf = 1/(1 - (R/4z)^2) "
+    _p("turbulence_seed", None, DEFAULTS.turbulence_seed,
+       "seed of the turbulence noise (same seed, same gusts)", "fixed", "Integer"),
+    _p("rotor_radius", "m", DEFAULTS.rotor_radius, "rotor radius R for ground effect, T/T_inf = 1/(1 - (R/4z)^2) "
        "(Cheeseman and Bennett 1955); 0 = off; needs ground_contact"),
-    _p("rotor_height", "m", 0.1, "height of the rotor plane above z (the point resting on the ground)"),
+    _p("rotor_height", "m", DEFAULTS.rotor_height,
+       "height of the rotor plane above z (the point resting on the ground)"),
     *(_in(f"wind_{a}", "m/s", 0.0, f"wind: the air's velocity, {a} ({d}, ENU)") for a, d in _ENU),
     *(_out(f"gust_{a}", "m/s", f"Dryden turbulence added to the input wind, {a} ({d})") for a, d in _ENU),
     *(_out(f"drag_{a}", "N", f"aerodynamic drag force (rotor + body), {a} ({d})") for a, d in _ENU),
@@ -236,46 +259,3 @@ QUAD_VARIABLES: tuple[Var, ...] = (
 
 # The initial-condition parameters in InitialConditions' order: position, velocity, angles, rates.
 INITIAL_NAMES = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
-
-
-def _quad(name: str) -> Var:
-    return next(v for v in QUAD_VARIABLES if v.name == name)
-
-
-def _mirror(name: str, causality: str) -> Var:
-    """A gateway variable connected to quad.fmu's variable of the same name."""
-    v = _quad(name)
-    start = v.start if causality == "input" else None
-    if causality == "input" and start is None:
-        start = {"landed": True, "saturated": False, "qw": 1.0}.get(name, 0.0)
-    variability = "discrete" if v.type != "Real" else "continuous"
-    return Var(name, v.type, causality, variability, v.unit, start, f"quad.fmu's {name}: {v.description}")
-
-
-# Gateway inputs are quad.fmu outputs, gateway outputs are quad.fmu inputs: connect by name.
-GATEWAY_STATE = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r", "qw", "qx", "qy", "qz",
-                 "thrust", "omega1_out", "omega2_out", "omega3_out", "omega4_out", "landed", "saturated")
-GATEWAY_COMMANDS = ("mode", "omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref",
-                    "thrust_ref", "x_ref", "y_ref", "z_ref")
-
-GATEWAY_VARIABLES: tuple[Var, ...] = (
-    _p("sysid", None, 1, "MAVLink system id of the vehicle (1..255)", "fixed", "Integer"),
-    _p("links", None, "udpout:127.0.0.1:14550,udpout:127.0.0.1:14540",
-       "MAVLink links, comma-separated pymavlink-style connection strings (udpout:, udpin:, tcp:, tcpin:)",
-       "fixed", "String"),
-    _p("home_lat", "deg", 47.397742, "home latitude (WGS84)", "fixed"),
-    _p("home_lon", "deg", 8.545594, "home longitude (WGS84)", "fixed"),
-    _p("home_alt", "m", 488.0, "home altitude (AMSL)", "fixed"),
-    _p("signing_key", None, "", "MAVLink 2 signing key, 64 hex digits; empty: no signing", "fixed", "String"),
-    _p("io_budget", "s", 0.002, "wall-clock time doStep may spend reading sockets", "fixed"),
-    _p("m", "kg", 0.468, "quad.fmu's mass (for thrust scaling; keep equal to quad.fmu's)", "fixed"),
-    _p("g", "m/s2", 9.81, "quad.fmu's gravity (keep equal to quad.fmu's)", "fixed"),
-    _p("k", "N.s2", 2.98e-6, "quad.fmu's thrust coefficient (keep equal to quad.fmu's)", "fixed"),
-    _p("omega_max", "rad/s", 1000.0, "quad.fmu's rotor speed limit (keep equal to quad.fmu's)", "fixed"),
-    *(_mirror(name, "input") for name in GATEWAY_STATE),
-    *(_mirror(name, "output") for name in GATEWAY_COMMANDS),
-    _out("armed", None, "the vehicle is armed", "Boolean"),
-    _out("custom_mode", None, "MAVLink custom_mode of the current flight mode (see AVAILABLE_MODES)", "Integer"),
-    _out("messages_received", None, "MAVLink messages received and accepted so far", "Integer"),
-    _out("messages_rejected", None, "datagrams rejected so far (malformed, unsigned or replayed)", "Integer"),
-)

@@ -25,7 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..fmu.build import REPO_ROOT, model_description, quad_spec
+from ..fmu.build import model_description, quad_spec
 from .model import generate
 
 MODEL_IDENTIFIER = "quad_native"
@@ -130,8 +130,8 @@ def documentation() -> str:
             f"logged (category logStatusError).</p><h2>Variables</h2>{variables_table(QUAD_VARIABLES)}</body></html>")
 
 
-def build_native(dest: Path | str = REPO_ROOT / f"{MODEL_IDENTIFIER}.fmu") -> Path:
-    """Write quad_native.fmu to `dest`; returns it."""
+def build_native(dest: Path | str = f"{MODEL_IDENTIFIER}.fmu") -> Path:
+    """Write quad_native.fmu to `dest` (default: in the current directory); returns it."""
     dest = Path(dest)
     folder, suffix = platform()
     with tempfile.TemporaryDirectory(prefix="quadfmu_native_") as tmp:
@@ -174,4 +174,4 @@ def ensure_native(path: Path | str, announce: Callable[[str], None] | None = Non
 
 
 if __name__ == "__main__":
-    print(f"wrote {build_native(sys.argv[1] if len(sys.argv) > 1 else REPO_ROOT / 'quad_native.fmu')}")
+    print(f"wrote {build_native(sys.argv[1] if len(sys.argv) > 1 else 'quad_native.fmu')}")

@@ -25,6 +25,7 @@ import pymap3d
 
 from ..core import aero, dynamics_el, dynamics_quat, integrators, motors, params, turbulence, vehicle
 from ..core.attitude_pid import attitude_control
+from ..core.codes import Mode
 from ..core.ground import rest_on_ground_el, rest_on_ground_quaternion
 from ..core.params import Params
 from ..core.position_hold import position_setpoints
@@ -263,7 +264,7 @@ def traced_functions() -> list[Traced]:
         Traced("quad_motor_speeds", "Vehicle._open_loop_speeds in mode 3 (motors.rotor_speed_for_command)",
                (Argument("motors", 4),), (speeds, sat),
                lambda p, c: vehicle.Vehicle._open_loop_speeds(SimpleNamespace(params=p),
-                                                              SimpleNamespace(mode=vehicle.MOTOR_COMMANDS, motors=c))),
+                                                              SimpleNamespace(mode=Mode.MOTORS, motors=c))),
         Traced("quad_lagged_speeds", "motors.lagged_speeds: first-order motor lag over h",
                (Argument("omega", 4), Argument("command", 4), Argument("h")), (speeds,),
                lambda p, w, c, h: motors.lagged_speeds(w, c, h, p.motor_tau_up, p.motor_tau_down)),

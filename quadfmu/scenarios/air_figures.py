@@ -162,12 +162,12 @@ def _array():
 
 
 def main(argv=None) -> int:
-    from ..fmu.build import REPO_ROOT, build_quad
+    from ..fmu.build import build_quad
     from .plots import plot_scenario
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fmu", help="quad.fmu (default: build one into the output folder's tmp)")
-    parser.add_argument("--dir", default=str(REPO_ROOT / "docs"), help="output folder (default: docs/)")
+    parser.add_argument("--dir", default="docs", help="output folder (default: ./docs, run from the repository root)")
     args = parser.parse_args(argv)
     out = Path(args.dir)
     fmu = args.fmu

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from quadfmu.scenarios.host import fmu_digest
+from quadfmu.host import fmu_digest
 from quadfmu.scenarios.spec import MAX_SAMPLES, ScenarioError, load_scenario, parse_scenario
 from quadfmu.scenarios.sweep import batch_task, fmu_task, killable
 

@@ -10,8 +10,8 @@ import pytest
 from mavbridge_gcs import free_port
 
 pytest.importorskip("libcosimpy")
-from quadfmu.cli import main  # noqa: E402
-from quadfmu.cosim import run_system  # noqa: E402
+from quadfmu.cli import main
+from quadfmu.cosim import run_system
 
 REPO = Path(__file__).resolve().parents[2]
 GROUND_STATION = REPO / "scenarios" / "ground_station" / "SystemStructure.ssd"
@@ -60,8 +60,8 @@ def test_side_by_side_with_quad_fmu_on_libcosim(quad_fmu, native_fmu, tmp_path, 
 
 
 def test_ground_station_system_runs_with_the_native_quad(native_fmu, gateway_fmu, tmp_path):
-    text = GROUND_STATION.read_text().replace('source="../../quad.fmu"', f'source="{native_fmu}"')
-    text = text.replace('source="../../mavlink_gateway.fmu"', f'source="{gateway_fmu}"')
+    text = GROUND_STATION.read_text().replace('source="quad.fmu"', f'source="{native_fmu}"')
+    text = text.replace('source="mavlink_gateway.fmu"', f'source="{gateway_fmu}"')
     ssd = tmp_path / "SystemStructure.ssd"
     ssd.write_text(text)
     run = run_system(ssd, 2.0, None, False, [f"gateway.links=udpout:127.0.0.1:{free_port()}"])

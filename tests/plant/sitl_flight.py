@@ -226,7 +226,7 @@ def start_mavproxy(master: str, out: str, home: Path) -> subprocess.Popen:
     env.pop("DISPLAY", None)
     return subprocess.Popen([sys.executable, str(MAVPROXY), f"--master={master}", f"--out={out}", "--no-state",
                              "--non-interactive", "--cmd=set param_ftp 0"], stdin=subprocess.DEVNULL,
-                            stdout=open(home / "mavproxy.log", "w"), stderr=subprocess.STDOUT, env=env,  # noqa: SIM115
+                            stdout=open(home / "mavproxy.log", "w"), stderr=subprocess.STDOUT, env=env,
                             cwd=str(home))
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadfmu.fmu.variables import QUAD_VARIABLES
 from quadfmu.scenarios.fmpy_cli import FMPY_DIR, input_csv_name
 from quadfmu.scenarios.spec import ScenarioError, load_scenario, parse_scenario, scenario_names
 
@@ -140,7 +141,8 @@ def test_input_table_rows_are_validated(tmp_path):
 def test_hold_tables_become_steps_and_every_input_is_in_the_signals():
     s = load_scenario("position_step")
     sig = s.input_signals()
-    assert sig.dtype.names[0] == "time" and len(sig.dtype.names) == 24  # time + every FMU input
+    inputs = [v.name for v in QUAD_VARIABLES if v.causality == "input"]
+    assert sig.dtype.names == ("time", *inputs)  # time + every FMU input
     assert list(sig["time"]) == [0.0, 1.0, 1.0, 15.0]
     assert list(sig["z_ref"]) == [0.0, 0.0, 1.0, 1.0]
     assert list(sig["mode"]) == [2.0] * 4 and list(sig["efficiency3"]) == [1.0] * 4
