@@ -85,7 +85,9 @@ def test_cosim_command_names_bad_input(tmp_path):
 
 
 def test_an_fmu_carries_exactly_its_slaves_imports(tmp_path):
-    """The file list is derived: a module the slave (or its imports) starts to import is carried."""
+    """The file list is derived: a module the slave (or its imports) starts to import is carried. The
+    slave travels in the package too (the entry-point script only imports it: no class leaked per
+    instance, docs/robustness.md)."""
     from quadfmu.fmu.build import FmuSpec, imported_sources
 
     pkg = tmp_path / "demo"
@@ -97,8 +99,8 @@ def test_an_fmu_carries_exactly_its_slaves_imports(tmp_path):
     (pkg / "extra.py").write_text("thing = 1\n")
     (pkg / "unused.py").write_text("")
     spec = FmuSpec("demo", "", (), pkg / "slave.py", "demo", packages=(("demo", pkg),))
-    assert [dest for _, dest in imported_sources(spec)] == ["__init__.py", "extra.py", "sub/__init__.py",
-                                                           "sub/helper.py"]
+    assert [dest for _, dest in imported_sources(spec)] == ["__init__.py", "extra.py", "slave.py",
+                                                           "sub/__init__.py", "sub/helper.py"]
 
 
 def test_gateway_fmu_files_are_the_gateway_slaves_imports(gateway_fmu):

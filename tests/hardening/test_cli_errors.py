@@ -66,7 +66,7 @@ def test_bad_scenario_file_is_bad_input(capsys, tmp_path, content, needle):
 @pytest.mark.parametrize("name", ["../../../../tmp/escape", "/etc/evil", "a/b", "..", "x" * 200, ""])
 def test_scenario_name_cannot_leave_its_folder(capsys, tmp_path, quad_fmu, name):
     code, err = cli(capsys, "run", str(scenario_file(tmp_path, name=name)), "--fmu", str(quad_fmu),
-                    "--write-reference")
+                    "--write-reference", str(tmp_path / "reference.csv"))
     assert code == 2 and "scenario.name" in err, err
     assert not list((REPO / "scenarios" / "references").glob("*escape*"))
 
