@@ -12,7 +12,7 @@ import threading
 from pathlib import Path
 
 from ..air import air_start_values
-from .launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4
+from .launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4, stop_process
 from .lockstep import Plant, PlantOptions
 
 log = logging.getLogger("mavbridge")
@@ -82,11 +82,7 @@ def run_plant(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, signal.SIG_DFL if handler is None else handler)
         for p in procs:
-            p.terminate()
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            stop_process(p)
         plant.close()
         if tmp is not None:
             tmp.cleanup()

@@ -29,7 +29,13 @@ from pathlib import Path
 from pymavlink import mavutil
 
 from mavbridge.air import air_start_values, parse_turbulence, parse_wind
-from mavbridge.plant.launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4
+from mavbridge.plant.launch import (
+    default_ardupilot_defaults,
+    read_param_file,
+    start_ardupilot,
+    start_px4,
+    stop_process,
+)
 from mavbridge.plant.lockstep import Plant, PlantOptions
 
 SHARED = Path(os.environ.get("QUADFMU_SITL", Path(__file__).resolve().parents[3] / "shared" / "sitl"))
@@ -197,18 +203,10 @@ class Flight:
         if self.gcs is not None:
             self.gcs.close()
         if self.mavproxy is not None:
-            self.mavproxy.terminate()
-            try:
-                self.mavproxy.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.mavproxy.kill()
+            stop_process(self.mavproxy, 5)
         if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGCONT)
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+            self.proc.send_signal(signal.SIGCONT)  # a stall test may have left it stopped
+            stop_process(self.proc)
         self.plant.stop()
         self.thread.join(timeout=5)
         stats = self.plant.stats()
@@ -636,11 +634,7 @@ def hover_process(args) -> dict:
         if g is not None:
             g.close()
         for proc in procs:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            stop_process(proc)
     return result
 
 
