@@ -31,6 +31,10 @@ needs_sitl = pytest.mark.skipif(os.environ.get("QUADFMU_REQUIRE_SITL") != "1" an
 
 pytestmark = [needs_sitl, pytest.mark.slow, pytest.mark.sitl]
 
+# 5 m/s from the west (the air moves east) with moderate turbulence (MIL-F-8785C: sigma about 1.5 m/s
+# near the ground for a 15 m/s wind at 6 m), drag on: issue 13's "the missions still fly in wind".
+WIND = ("--wind", "0,5,0", "--turbulence", "1.5")
+
 
 def _angle_error(a: float, b: float) -> float:
     return abs((a - b + 180.0) % 360.0 - 180.0)
@@ -50,8 +54,8 @@ def _mission_landed_10m_north_facing_east(r: dict) -> None:
     assert r["max_up"] < 3.5
 
 
-def test_px4_flies_the_iris_through_a_mission_and_lockstep_waits_for_either_side(fly):
-    r = fly("px4-mission", "--stall")
+def test_px4_flies_the_iris_through_a_mission_in_wind_and_lockstep_waits_for_either_side(fly):
+    r = fly("px4-mission", "--stall", *WIND)
     assert r["armed_at"] < 30.0
     assert r["hold_error"] < 0.3  # held 2.5 m +- 0.3 m for 10 s, true altitude
     _mission_landed_10m_north_facing_east(r)
@@ -97,10 +101,9 @@ def test_arducopter_flies_the_x_frame_in_guided_through_mavproxy(fly):
     assert v["frame"] == 2 and v["resends"] == 0
 
 
-def test_arducopter_flies_the_papers_plus_frame_in_guided_with_stock_copter_parm(fly):
-    r = fly("ardupilot")
-    _guided_flight(r)
-    assert r["auto_disarm"]
+def test_arducopter_flies_the_papers_plus_frame_in_guided_with_stock_copter_parm_in_wind(fly):
+    r = fly("ardupilot", *WIND)
+    _guided_flight(r)  # in gusts ArduCopter's land detector may keep waiting: disarmed by command then
     v = _clean(r["stats"])
     assert v["vehicle"] == "paper" and v["frame"] == 1
 
@@ -114,19 +117,3 @@ def test_arducopter_flies_stabilize_on_rc_sticks_over_udp_5501(fly):
     _clean(r["stats"])
 
 
-# 5 m/s from the west (the air moves east) with moderate turbulence (MIL-F-8785C: sigma about 1.5 m/s
-# near the ground for a 15 m/s wind at 6 m), drag on: the missions still fly.
-WIND = ("--wind", "0,5,0", "--turbulence", "1.5")
-
-
-def test_px4_flies_the_papers_quad_mission_in_wind_and_turbulence(fly):
-    r = fly("px4-mission", "--vehicle", "paper", *WIND)
-    assert r["hold_error"] < 0.5
-    _mission_landed_10m_north_facing_east(r)
-    _clean(r["stats"])
-
-
-def test_arducopter_flies_its_guided_mission_in_wind_and_turbulence(fly):
-    r = fly("ardupilot", *WIND)
-    _guided_flight(r)  # ArduCopter's land detector may wait in gusts: disarmed by command then
-    _clean(r["stats"])
