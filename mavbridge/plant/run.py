@@ -81,8 +81,8 @@ def run_plant(args: argparse.Namespace) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, signal.SIG_DFL if handler is None else handler)
-        for p in procs:
-            stop_process(p)
+        for p in procs:  # an ArduCopter waiting for a physics reply ignores SIGTERM: it is killed after 2 s
+            stop_process(p, timeout=2.0)
         plant.close()
         if tmp is not None:
             tmp.cleanup()
