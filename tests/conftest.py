@@ -9,7 +9,6 @@ from pathlib import Path
 
 import fmuhost
 import pytest
-from fmpy import extract
 
 from mavbridge.gateway_build import build_gateway, gateway_spec
 from quadfmu.fmu.build import build_quad, build_tag, quad_spec
@@ -52,15 +51,13 @@ def _fmu_logging():
 
 @pytest.fixture(scope="session")
 def quad_dir(quad_fmu):
-    """quad.fmu extracted once; instances share it (as libraries loaded from one folder)."""
-    path = extract(str(quad_fmu))
-    yield path
-    shutil.rmtree(path, ignore_errors=True)
+    """quad.fmu extracted once; instances share it."""
+    with fmuhost.extracted(quad_fmu) as path:
+        yield path
 
 
 @pytest.fixture
 def quad(quad_fmu, quad_dir):
     """A fresh instance of quad.fmu, freed after the test."""
-    instance = fmuhost.Quad(quad_fmu, name="quad", unzipdir=quad_dir)
-    yield instance
-    instance.free()
+    with fmuhost.instance(quad_fmu, quad_dir, "quad") as q:
+        yield q

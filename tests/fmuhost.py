@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,6 +95,26 @@ def simulate(path, **kwargs):
 # --- a host -----------------------------------------------------------------------------------
 PARAMETER_NAMES = tuple(Params.__dataclass_fields__)
 INITIAL_NAMES = ("x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0", "dtheta0", "dpsi0")
+
+
+@contextmanager
+def extracted(fmu) -> Iterator[str]:
+    """An FMU extracted once, for instances to share (as libraries loaded from one folder)."""
+    path = extract(str(fmu))
+    try:
+        yield path
+    finally:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+@contextmanager
+def instance(fmu, unzipdir: str, name: str) -> Iterator[Quad]:
+    """A fresh instance, freed afterwards."""
+    q = Quad(fmu, name=name, unzipdir=unzipdir)
+    try:
+        yield q
+    finally:
+        q.free()
 
 
 class Quad:

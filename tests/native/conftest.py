@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import shutil
-
 import fmuhost
 import pytest
-from fmpy import extract
 
 from quadfmu.native.build import build_native, compiler
 
@@ -31,15 +28,12 @@ def native_fmu(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def native_dir(native_fmu):
-    path = extract(str(native_fmu))
-    yield path
-    shutil.rmtree(path, ignore_errors=True)
+    with fmuhost.extracted(native_fmu) as path:
+        yield path
 
 
 @pytest.fixture
 def native(native_fmu, native_dir):
     """A fresh instance of quad_native.fmu, freed after the test."""
-    instance = fmuhost.Quad(native_fmu, name="quad_native", unzipdir=native_dir)
-    yield instance
-    instance.free()
-
+    with fmuhost.instance(native_fmu, native_dir, "quad_native") as q:
+        yield q
