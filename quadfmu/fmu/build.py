@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from . import exit_hook
 from .variables import QUAD_VARIABLES, UNITS, Var
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # quadfmu/, installed or checked out
@@ -150,9 +151,11 @@ def _source_files(spec: FmuSpec):
 
 
 def build_tag(spec: FmuSpec) -> str:
-    """Hash of everything that determines the FMU: sources, variable table, pythonfmu version."""
+    """Hash of everything that determines the FMU: sources, variable table, pythonfmu version and
+    the repair of its binary."""
     digest = hashlib.sha256()
     digest.update(pythonfmu_version().encode())
+    digest.update(Path(exit_hook.__file__).read_bytes())
     digest.update(repr(spec.variables).encode())
     digest.update(repr(spec.default_experiment).encode())
     digest.update(spec.slave_source.read_bytes())
@@ -197,7 +200,10 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
                 for item in zin.infolist():
                     if item.filename == "modelDescription.xml" or "__pycache__" in item.filename:
                         continue
-                    zout.writestr(item.filename, zin.read(item.filename))
+                    data = zin.read(item.filename)
+                    if exit_hook.is_linux_library(item.filename):
+                        data = exit_hook.without_exit_hook(data)
+                    zout.writestr(item.filename, data)
                 zout.writestr("modelDescription.xml", xml)
                 for f in sorted(docs.rglob("*")):
                     if f.is_file():
