@@ -61,3 +61,9 @@ def quad(quad_fmu, quad_dir):
     """A fresh instance of quad.fmu, freed after the test."""
     with fmuhost.instance(quad_fmu, quad_dir, "quad") as q:
         yield q
+
+
+def pytest_collection_modifyitems(items):
+    """The real-autopilot flights first: they are the longest tests (20-60 s each), so with two
+    workers (pytest -n 2, as .ci/run does) they start at once instead of forming the tail."""
+    items.sort(key=lambda item: item.get_closest_marker("sitl") is None)
