@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import select
 import shutil
 import threading
@@ -30,16 +31,22 @@ from .px4 import ARMED_FLAG, GPS_RATE, MAG_BARO_RATE, Px4Link, hil_gps, hil_sens
 
 log = logging.getLogger("mavbridge")
 
-# The outputs a plant reads after each step: the sensors (PX4), the state (ArduPilot, ground truth).
-PLANT_OUTPUTS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "mag_x", "mag_y", "mag_z", "baro_pressure",
-                 "baro_temperature", "gps_lat", "gps_lon", "gps_alt", "gps_vn", "gps_ve", "gps_vd", "x", "y", "z", "vx",
-                 "vy", "vz", "qw", "qx", "qy", "qz", "p", "q", "r", "phi", "theta", "psi")
+# Read after each step besides what the autopilot's protocol needs (Profile.outputs): the true
+# position and attitude, which the plant's users (flight checks, logs) watch.
+TRUTH_OUTPUTS = ("x", "y", "z", "phi", "theta", "psi")
 STALL_REPORT = 2.0  # s of wall time between "still waiting" messages
 BOOT_PACE = 1.0  # PX4's boot (before its first answer) runs at real time whatever the speed
 # A step may be taken this much wall time before its deadline: sleeping and waking for each
 # 0.8 ms frame costs more CPU than the frame itself, and absolute deadlines keep the average
 # rate exact anyway (a ground station sees at most this much jitter).
 PACE_SLACK = 0.010  # s
+# At --speed 0 the loop polls its sockets this long before it blocks. Blocking costs more than
+# the wait: on the 2-core VM here a sleep and wake-up takes about 40 us of kernel time, and the
+# step after it runs on cold caches (a quad.fmu step takes 110 us warm, 170 us after a wake-up).
+# The autopilot's answer mostly comes within it: PX4 3.9x -> 5.2x, ArduCopter 1.8x -> 3.2x real
+# time with quad.fmu (benchmarks/autopilots.py). Paced runs (--speed > 0) never poll: there the
+# plant's share of a core matters more than latency.
+POLL_BEFORE_BLOCKING = 0.002  # s
 
 
 @dataclass
@@ -92,7 +99,7 @@ class PlantVehicle:
         self.host = FmuHost(fmu_path, self.step_size, instance_name=f"plant{instance}", start_values=values,
                             unzip_dir=unzip_dir)
         self._motor_refs = [self.host.vars[f"motor{i}"].valueReference for i in range(1, 5)]
-        self._names = list(PLANT_OUTPUTS)
+        self._names = list(dict.fromkeys(profile.outputs + TRUTH_OUTPUTS))
         self._refs = [self.host.vars[n].valueReference for n in self._names]
         self.outputs = self.read_outputs()
         self.motors = [0.0, 0.0, 0.0, 0.0]  # the autopilot's latest command, FMU rotor order
@@ -336,6 +343,25 @@ class ArduPilotPlant(PlantVehicle):
         super().close()
 
 
+def wait_readable(fds: list[int], timeout: float, poll: float = 0.0) -> list[int]:
+    """The descriptors readable within `timeout` s (select). For the first `poll` s it polls,
+    yielding the CPU between polls (to an autopilot that shares this core), before it blocks."""
+    if poll > 0.0 and timeout > 0.0:
+        start = time.monotonic()
+        end = start + min(poll, timeout)
+        while True:
+            ready, _, _ = select.select(fds, [], [], 0.0)
+            if ready:
+                return ready
+            now = time.monotonic()
+            if now >= end:
+                break
+            os.sched_yield()
+        timeout = max(0.0, timeout - (now - start))
+    ready, _, _ = select.select(fds, [], [], timeout)
+    return ready
+
+
 class Plant:
     """All vehicles of one autopilot kind, served by one loop."""
 
@@ -389,6 +415,7 @@ class Plant:
         self._cpu_clock = time.pthread_getcpuclockid(threading.get_ident())
         self.wall_start, self.cpu_start = time.monotonic(), self.cpu_time()
         self.running.set()
+        poll = POLL_BEFORE_BLOCKING if self.options.speed == 0 else 0.0
         try:
             while not self._stop.is_set():
                 if all(v.finished for v in self.vehicles):
@@ -401,7 +428,7 @@ class Plant:
                 wake = min(v.service(set(), now) for v in self.vehicles)
                 timeout = max(0.0, min(wake - time.monotonic(), 0.2))
                 try:
-                    ready, _, _ = select.select(list(fds), [], [], timeout)
+                    ready = wait_readable(list(fds), timeout, poll)
                 except (InterruptedError, ValueError, OSError):
                     ready = []
                 if ready:

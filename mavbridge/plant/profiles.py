@@ -34,6 +34,8 @@ class Profile:
     spin: dict = field(default_factory=dict)  # frame -> the FMU's spin_direction
     curve: dict = field(default_factory=dict)  # FMU motor curve parameters (quadfmu/core/motors.py)
     sensor_noise: bool = False  # the default: PX4 needs noise, ArduPilot makes its own sensors
+    # The FMU outputs its protocol sends, read after every step (each one read costs a few us).
+    outputs: tuple[str, ...] = ()
 
     def port(self, instance: int) -> int:
         return self.port_base + self.port_step * instance
@@ -51,6 +53,9 @@ PX4 = Profile(
     # PX4's sensor validators call a reading that has not changed for 100 samples stale and fail
     # it over: ideal sensors on a vehicle at rest or in a perfect hover trip that.
     sensor_noise=True,
+    outputs=("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "mag_x", "mag_y", "mag_z", "baro_pressure",
+             "baro_temperature", "gps_lat", "gps_lon", "gps_alt", "gps_vn", "gps_ve", "gps_vd",  # HIL_SENSOR, HIL_GPS
+             "vx", "vy", "vz", "qw", "qx", "qy", "qz", "p", "q", "r"),  # HIL_STATE_QUATERNION
 )
 ARDUPILOT = Profile(
     name="ardupilot", default_vehicle="paper", default_frame=PLUS, rate=1200.0, port_base=9002, port_step=10,
@@ -58,6 +63,8 @@ ARDUPILOT = Profile(
     # The command is (pwm - 1000) / 1000. ArduCopter outputs MOT_SPIN_MIN + (MOT_SPIN_MAX - MOT_SPIN_MIN) a
     # for a thrust-linearised a, assuming thrust (1 - MOT_THST_EXPO) a + MOT_THST_EXPO a^2: its defaults.
     curve={"motor_min": 0.15, "motor_max": 0.95, "motor_expo": 0.65},
+    # The JSON state: IMU, position, velocity, attitude (ArduPilot makes GPS, baro and compass itself).
+    outputs=("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "vx", "vy", "vz", "qw", "qx", "qy", "qz"),
 )
 PROFILES = {p.name: p for p in (PX4, ARDUPILOT)}
 

@@ -133,17 +133,20 @@ class SensorModel:
         self.gps_time = -math.inf
 
     def snapshot(self) -> dict:
-        # The generator's state stays a tuple: this runs before every step (for rollback on error),
-        # and JSON turns tuples into lists when the FMU serialises its state.
-        return {"rng": self.rng.getstate(), "gyro_bias": list(self.gyro_bias),
+        # This runs before every step (for rollback on error). Without noise the generator is never
+        # drawn from, so its state (625 numbers) is not copied. With noise it stays a tuple (JSON
+        # turns tuples into lists when the FMU serialises its state).
+        rng = self.rng.getstate() if self.config.sensor_noise else None
+        return {"rng": rng, "gyro_bias": list(self.gyro_bias),
                 "accel_bias": list(self.accel_bias), "imu_noise": list(self.imu_noise),
                 "baro_noise": self.baro_noise, "mag_noise": list(self.mag_noise),
                 "gps": None if self.gps is None else list(self.gps),
                 "gps_time": None if self.gps_time == -math.inf else self.gps_time}
 
     def restore(self, snap: dict) -> None:
-        version, internal, gauss_next = snap["rng"]
-        self.rng.setstate((version, tuple(internal), gauss_next))
+        if snap["rng"] is not None:
+            version, internal, gauss_next = snap["rng"]
+            self.rng.setstate((version, tuple(internal), gauss_next))
         self.gyro_bias = tuple(snap["gyro_bias"])
         self.accel_bias = tuple(snap["accel_bias"])
         self.imu_noise = tuple(snap["imu_noise"])
