@@ -7,6 +7,9 @@ For each autopilot, in a private network and mount namespace (needs root for `un
    second during the hover (goals: PX4 at 250 Hz >= 5x, ArduCopter at 1200 Hz >= 3x).
 2. --speed 1: the same hover for `--paced` s; the plant's CPU time as a share of one core
    (goal <= 25 %).
+3. The floor under both: the CPU one side of a blocking UDP ping-pong between two processes spends
+   per round trip (what each lockstep frame costs the plant before any physics), blocking in
+   select as the plant does at --speed 1, and polling as it does at --speed 0.
 The plant runs as users run it, `mavbridge --autopilot ...` in its own process; simulated time is
 read from the autopilot's telemetry (time_boot_ms), the plant's CPU from /proc. The flights are
 tests/plant/sitl_flight.py's `hover-process` scenario; the binaries are shared/sitl's.
@@ -17,9 +20,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
+import select
+import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -40,6 +47,43 @@ def hover(fmu: Path, autopilot: str, speed: float, seconds: float) -> dict:
     if not result["ok"]:
         raise RuntimeError(f"{autopilot}: {result['error']}\n{result.get('logs', '')[-2000:]}")
     return result
+
+
+CLIENT = """
+import socket, sys
+port, n = int(sys.argv[1]), int(sys.argv[2])
+c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+c.settimeout(5)
+for _ in range(n):
+    c.sendto(bytes(40), ("127.0.0.1", port))
+    c.recvfrom(4096)
+"""
+
+
+def round_trip_cost(poll: bool, n: int = 20000) -> tuple[float, float]:
+    """(round trips per second, this side's CPU us per round trip) of a UDP ping-pong with a
+    client process; this side answers each datagram with a 300-byte one, as the plant does."""
+    server = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    server.bind(("127.0.0.1", 0))
+    server.setblocking(False)
+    client = subprocess.Popen([sys.executable, "-c", CLIENT, str(server.getsockname()[1]), str(n)])
+    usage, start, answered = resource.getrusage(resource.RUSAGE_SELF), time.monotonic(), 0
+    try:
+        while answered < n and time.monotonic() - start < 60:
+            if not poll:
+                select.select([server], [], [], 1.0)
+            try:
+                _, address = server.recvfrom(2048)
+            except BlockingIOError:
+                continue
+            server.sendto(bytes(300), address)
+            answered += 1
+    finally:
+        client.wait(timeout=60)
+        server.close()
+    wall, after = time.monotonic() - start, resource.getrusage(resource.RUSAGE_SELF)
+    cpu = after.ru_utime - usage.ru_utime + after.ru_stime - usage.ru_stime
+    return answered / wall, 1e6 * cpu / max(answered, 1)
 
 
 def main() -> int:
@@ -77,6 +121,11 @@ def main() -> int:
               f"{f['hover_error_m']:>9.2f}m")
     print("plant CPU per simulated second at speed 0: "
           + ", ".join(f"{n} {1e3 * f['plant_cpu_per_sim_second']:.0f} ms" for n, f in figures.items()))
+    for poll in (False, True):
+        rate, cpu = round_trip_cost(poll)
+        figures[f"udp_round_trip_{'polling' if poll else 'blocking'}"] = {"per_second": rate, "cpu_us": cpu}
+        print(f"UDP ping-pong with another process, {'polling' if poll else 'blocking in select'}: "
+              f"{rate:,.0f} round trips/s, {cpu:.0f} us of this side's CPU each")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1))
     return 0
