@@ -90,3 +90,15 @@ def test_an_unknown_binary_is_refused_with_the_reason():
     elf_without_it = Path(sys.executable).resolve().read_bytes()
     with pytest.raises(exit_hook.UnknownBinary, match="no symbol"):
         exit_hook.without_exit_hook(elf_without_it)
+
+
+@pytest.mark.parametrize("which", ["quad_fmu", "gateway_fmu"])
+def test_every_fmu_the_builder_makes_carries_the_repaired_binary(which, request):
+    fmu = request.getfixturevalue(which)
+    with zipfile.ZipFile(fmu) as z:
+        libraries = [n for n in z.namelist() if exit_hook.is_linux_library(n)]
+        assert libraries
+        for name in libraries:
+            binary = z.read(name)
+            assert binary != _shipped_binary()
+            assert exit_hook.without_exit_hook(binary) == binary  # nothing left to repair
