@@ -42,10 +42,10 @@ BOOT_PACE = 1.0  # PX4's boot (before its first answer) runs at real time whatev
 PACE_SLACK = 0.010  # s
 # At --speed 0 the loop polls its sockets this long before it blocks. Blocking costs more than
 # the wait: on the 2-core VM here a sleep and wake-up takes about 40 us of kernel time, and the
-# step after it runs on cold caches (a quad.fmu step takes 110 us warm, 170 us after a wake-up).
-# The autopilot's answer mostly comes within it: PX4 3.9x -> 5.2x, ArduCopter 1.8x -> 3.2x real
-# time with quad.fmu (benchmarks/autopilots.py). Paced runs (--speed > 0) never poll: there the
-# plant's share of a core matters more than latency.
+# step after it runs on cold caches (a quad.fmu step: 95-110 us polled, 140-170 us after a
+# wake-up). The autopilot's answer mostly comes within it: PX4 3.9x -> 4.1-6.6x, ArduCopter
+# 1.6-1.8x -> 2.4-3.2x real time with quad.fmu on an idle machine (benchmarks/autopilots.py).
+# Paced runs (--speed > 0) never poll: there the plant's share of a core matters more.
 POLL_BEFORE_BLOCKING = 0.002  # s
 
 
