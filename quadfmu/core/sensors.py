@@ -32,6 +32,7 @@ ISA_P0 = 101325.0  # Pa
 ISA_T0 = 288.15  # K
 ISA_LAPSE = 0.0065  # K/m
 ISA_EXPONENT = 5.25588
+HOME_ALT_RANGE = (-1000.0, 11000.0)  # m above mean sea level: the surface, within the ISA troposphere
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,11 @@ class SensorConfig:
             raise ParameterError("home_lat", self.home_lat, "must be in (-90, 90) deg")
         if not -180.0 <= self.home_lon <= 180.0:
             raise ParameterError("home_lon", self.home_lon, "must be in [-180, 180] deg")
+        # Earth's surface, within the ISA troposphere the barometer models (beyond it the
+        # pressure formula and the WGS-84 conversion return garbage, or NaN, silently).
+        if not HOME_ALT_RANGE[0] <= self.home_alt <= HOME_ALT_RANGE[1]:
+            low, high = HOME_ALT_RANGE
+            raise ParameterError("home_alt", self.home_alt, f"must be in [{low:g}, {high:g}] m")
         if self.gps_rate <= 0.0:
             raise ParameterError("gps_rate", self.gps_rate, "must be > 0")
 

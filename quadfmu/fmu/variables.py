@@ -138,7 +138,8 @@ QUAD_VARIABLES: tuple[Var, ...] = (
        "mode 3: thrust curve (1-e) u + e u^2 of the command; 0 = thrust linear (PX4)"),
     _p("home_lat", "deg", SENSOR_DEFAULTS.home_lat, "home latitude (WGS-84) of the GPS output", "fixed"),
     _p("home_lon", "deg", SENSOR_DEFAULTS.home_lon, "home longitude (WGS-84)", "fixed"),
-    _p("home_alt", "m", SENSOR_DEFAULTS.home_alt, "home altitude above mean sea level (barometer and GPS)", "fixed"),
+    _p("home_alt", "m", SENSOR_DEFAULTS.home_alt, "home altitude above mean sea level (barometer and GPS), "
+       "-1000 to 11000 m", "fixed"),
     _p("mag_north", "T", SENSOR_DEFAULTS.mag_north,
        "earth field at home, north (WMM2025, PX4 SITL home, 2026.0)", "fixed"),
     _p("mag_east", "T", SENSOR_DEFAULTS.mag_east, "earth field at home, east", "fixed"),

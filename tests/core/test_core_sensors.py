@@ -132,7 +132,7 @@ def test_noise_state_survives_snapshot_and_restore_bit_for_bit():
 
 
 @pytest.mark.parametrize(("field", "value"), [("home_lat", 95.0), ("gps_rate", 0.0), ("baro_noise", -1.0),
-                                              ("mag_north", math.nan)])
+                                              ("mag_north", math.nan), ("home_alt", 1e300), ("home_alt", 11001.0)])
 def test_bad_sensor_settings_are_refused_by_name(field, value):
     from quadfmu.core import ParameterError
 

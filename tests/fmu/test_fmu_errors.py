@@ -45,6 +45,8 @@ CASES: dict[str, tuple] = {
     "efficiency2_negative": ({"efficiency2": -0.5}, 0.01, 1, ("input efficiency2=-0.5", ">= 0"), ()),
     "thrust_ref_negative": ({"thrust_ref": -1.0}, 0.01, 1, ("input thrust_ref=-1.0",), ()),
     "mode_5": ({"mode": 5}, 0.01, 1, ("input mode=5", "must be one of"), ()),
+    # an absurd home altitude used to give NaN barometer, GPS and z outputs with no error
+    "home_alt_absurd": ({"home_alt": 1e300}, 0.01, 1, ("parameter home_alt=1e+300", "[-1000, 11000] m"), ()),
     # gimbal lock: pitch driven through 90 deg in the Euler-Lagrange formulation
     "euler_singularity": ({**OPEN, "formulation": 1, "theta0": 1.4, "dtheta0": 2.0}, 0.01, 9,
                           ("euler singularity", "formulation 2"), ()),

@@ -29,11 +29,7 @@ CASES = errors.CASES
 
 def is_setup_error(start: dict) -> bool:
     """Whether the core refuses to build this vehicle at all (as opposed to failing a step)."""
-    try:
-        core_vehicle(start)
-    except QuadError:
-        return True
-    return False
+    return core_refusal(start) is not None
 
 def reasons(quad, mark: int) -> list[str]:
     found = [m for m in MESSAGES[mark:] if m.instance == quad.name and m.category == "logStatusError"]
@@ -136,7 +132,8 @@ def _bad_setups():
     # plant mode and air rules, and the sensors' configuration (SensorConfig, checked first)
     cases += [{"frame": 0}, {"frame": 3}, {"spin_direction": 0}, {"spin_direction": 2}, {"turbulence_seed": -1},
               {"motor_min": 0.99, "motor_max": 0.5}, {"motor_max": 1.5}, {"motor_expo": 1.5}, {"rotor_radius": 0.1},
-              {"home_lat": 95.0}, {"home_lon": -200.0}, {"gps_rate": 0.0}, {"gps_rate": 0.0, "m": 0.0}]
+              {"home_lat": 95.0}, {"home_lon": -200.0}, {"home_alt": 1e300}, {"home_alt": -1e4}, {"gps_rate": 0.0},
+              {"gps_rate": 0.0, "m": 0.0}]
     for f in fields(SensorConfig):
         if f.type in ("float", float):
             cases += [{f.name: v} for v in (math.nan, -1.0)]
