@@ -33,6 +33,7 @@ ISA_T0 = 288.15  # K
 ISA_LAPSE = 0.0065  # K/m
 ISA_EXPONENT = 5.25588
 HOME_ALT_RANGE = (-1000.0, 11000.0)  # m above mean sea level: the surface, within the ISA troposphere
+HOME_ALT_REASON = f"must be in [{HOME_ALT_RANGE[0]:g}, {HOME_ALT_RANGE[1]:g}] m"
 
 
 @dataclass(frozen=True)
@@ -77,9 +78,9 @@ class SensorConfig:
             raise ParameterError("home_lon", self.home_lon, "must be in [-180, 180] deg")
         # Earth's surface, within the ISA troposphere the barometer models (beyond it the
         # pressure formula and the WGS-84 conversion return garbage, or NaN, silently).
-        if not HOME_ALT_RANGE[0] <= self.home_alt <= HOME_ALT_RANGE[1]:
-            low, high = HOME_ALT_RANGE
-            raise ParameterError("home_alt", self.home_alt, f"must be in [{low:g}, {high:g}] m")
+        low, high = HOME_ALT_RANGE
+        if not low <= self.home_alt <= high:
+            raise ParameterError("home_alt", self.home_alt, HOME_ALT_REASON)
         if self.gps_rate <= 0.0:
             raise ParameterError("gps_rate", self.gps_rate, "must be > 0")
 

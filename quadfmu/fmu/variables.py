@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from ..core.params import Params
-from ..core.sensors import SensorConfig
+from ..core.sensors import HOME_ALT_RANGE, SensorConfig
 from ..core.vehicle import Inputs
 
 # Start values are the core's defaults, read here, never written twice.
@@ -139,7 +139,7 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _p("home_lat", "deg", SENSOR_DEFAULTS.home_lat, "home latitude (WGS-84) of the GPS output", "fixed"),
     _p("home_lon", "deg", SENSOR_DEFAULTS.home_lon, "home longitude (WGS-84)", "fixed"),
     _p("home_alt", "m", SENSOR_DEFAULTS.home_alt, "home altitude above mean sea level (barometer and GPS), "
-       "-1000 to 11000 m", "fixed"),
+       f"{HOME_ALT_RANGE[0]:g} to {HOME_ALT_RANGE[1]:g} m", "fixed"),
     _p("mag_north", "T", SENSOR_DEFAULTS.mag_north,
        "earth field at home, north (WMM2025, PX4 SITL home, 2026.0)", "fixed"),
     _p("mag_east", "T", SENSOR_DEFAULTS.mag_east, "earth field at home, east", "fixed"),

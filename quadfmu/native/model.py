@@ -15,6 +15,7 @@ and core/vehicle.py, so the C never restates a number the Python defines.
 from __future__ import annotations
 
 import inspect
+import json
 import math
 import types
 from collections.abc import Callable
@@ -30,7 +31,7 @@ from ..core.ground import rest_on_ground_el, rest_on_ground_quaternion
 from ..core.params import Params
 from ..core.position_hold import position_setpoints
 from ..core.rotors import clamp_rotor_speeds
-from ..core.sensors import SensorConfig, SensorModel
+from ..core.sensors import HOME_ALT_RANGE, HOME_ALT_REASON, SensorConfig, SensorModel
 from ..core.states import el_to_quaternion_state, quaternion_to_el_state
 from ..fmu.variables import INITIAL_NAMES, QUAD_VARIABLES
 from .emit_c import Argument, c_function, c_prototype, literal
@@ -329,6 +330,9 @@ def header(funcs: list[Traced]) -> str:
               f"#define QUAD_MAX_POSITION {literal(vehicle.MAX_POSITION)}",
               f"#define QUAD_MAX_SPEED {literal(vehicle.MAX_SPEED)}",
               f"#define QUAD_MAX_RATE {literal(vehicle.MAX_RATE)}",
+              f"#define QUAD_HOME_ALT_MIN {literal(HOME_ALT_RANGE[0])}",
+              f"#define QUAD_HOME_ALT_MAX {literal(HOME_ALT_RANGE[1])}",
+              f"#define QUAD_HOME_ALT_REASON {json.dumps(HOME_ALT_REASON)}",
               f"#define QUAD_N_FORMULATIONS {len(params.FORMULATIONS)}",
               f"#define QUAD_N_INTEGRATORS {len(params.INTEGRATORS)}",
               f"#define QUAD_RK45_MAX_STEPS {_default(integrators.rk45_advance, 'max_steps')}",

@@ -131,8 +131,8 @@ static QuadResult validate_sensor_config(const QuadParams *p, char *message)
         return parameter_error(message, VR_home_lat, p->home_lat, "must be in (-90, 90) deg");
     if (!(-180.0 <= p->home_lon && p->home_lon <= 180.0))
         return parameter_error(message, VR_home_lon, p->home_lon, "must be in [-180, 180] deg");
-    if (!(-1000.0 <= p->home_alt && p->home_alt <= 11000.0))
-        return parameter_error(message, VR_home_alt, p->home_alt, "must be in [-1000, 11000] m");
+    if (!(QUAD_HOME_ALT_MIN <= p->home_alt && p->home_alt <= QUAD_HOME_ALT_MAX))
+        return parameter_error(message, VR_home_alt, p->home_alt, QUAD_HOME_ALT_REASON);
     if (p->gps_rate <= 0.0) return parameter_error(message, VR_gps_rate, p->gps_rate, "must be > 0");
     return QUAD_OK;
 }
