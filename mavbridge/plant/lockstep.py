@@ -25,6 +25,7 @@ from quadfmu.vehicles import preset
 
 from ..clock import Pacer
 from ..host import FmuHost, StepFailed
+from ..tap import Tap
 from .ardupilot import MIN_RATE, ArduPilotLink, motor_commands, state_json
 from .profiles import ARDUPILOT_HOME, PROFILES, PX4, Profile
 from .px4 import ARMED_FLAG, GPS_RATE, MAG_BARO_RATE, Px4Link, hil_gps, hil_sensor, hil_state_quaternion
@@ -113,6 +114,20 @@ class PlantVehicle:
         self._wait_since: float | None = None
         self.finished = False
         self.pacer = Pacer(self.step_size, options.speed)
+        self.taps: list[tuple[Tap, list[int]]] = []
+
+    def add_tap(self, tap: Tap) -> None:
+        """Copies of this vehicle's state for `tap`, taken in the loop's thread after a step."""
+        self.taps.append((tap, [self.host.vars[n].valueReference for n in tap.names]))
+
+    def _feed_taps(self) -> None:
+        now, t = time.monotonic(), self.time
+        for tap, refs in self.taps:
+            if tap.due(t, now):
+                values = dict(zip(tap.names, self.host.get_reals(refs)))
+                values["armed"] = self.armed
+                values["motors"] = tuple(self.motors)
+                tap.take(t, now, values)
 
     def due(self, now: float) -> float | None:
         """None if the next step may be taken now, else the wall time it is due (pacing)."""
@@ -157,6 +172,8 @@ class PlantVehicle:
             raise
         self.outputs = self.read_outputs()
         self.steps += 1
+        if self.taps:
+            self._feed_taps()
         if self.options.duration is not None and self.time >= self.options.duration - 1e-9:
             self.finished = True
         self.busy += time.perf_counter() - t0
@@ -168,6 +185,8 @@ class PlantVehicle:
         self.outputs = self.read_outputs()
         self.motors = [0.0, 0.0, 0.0, 0.0]
         self._applied = [0.0, 0.0, 0.0, 0.0]
+        for tap, _ in self.taps:
+            tap.restart()
 
     def waiting(self, now: float) -> None:
         """Called while the autopilot owes an answer: reports a stall now and then."""
