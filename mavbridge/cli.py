@@ -197,6 +197,11 @@ _PLANT_ONLY = ("vehicle", "frame", "rate", "launch", "autopilot_params", "workdi
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["campaign"]:  # a command of its own: docs/campaigns.md
+        from .campaign.cli import main as campaign_main
+
+        return campaign_main(argv[1:])
     parser = make_parser()
     args = parser.parse_args(argv)
     if args.autopilot != "builtin":
