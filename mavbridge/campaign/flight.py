@@ -181,63 +181,10 @@ class Flight:
             self.wait("start-up settled", lambda: self.t > AP_SETTLE, 60)
         g.upload(self.mission, home_first=self.autopilot == "ardupilot")
         self.note("mission uploaded")
-        (self._start_px4 if self.autopilot == "px4" else self._start_ardupilot)(g)
+        self.result["armed_at"] = start_mission(self.autopilot, g, lambda: self.t, lambda: self.vehicle.outputs["z"],
+                                                self.wait)
         self.result["mission_start"] = self.t
         self._watch(g)
-
-    def _retry(self, every_sim: float = 0.5, every_wall: float = 1.0):
-        """A gate that opens once per `every_sim` s of simulated time (or `every_wall` s of wall time)."""
-        state = {"sim": -math.inf, "wall": -math.inf}
-
-        def due() -> bool:
-            if self.t >= state["sim"] or time.monotonic() >= state["wall"]:
-                state["sim"], state["wall"] = self.t + every_sim, time.monotonic() + every_wall
-                return True
-            return False
-        return due
-
-    def _start_px4(self, g: Gcs) -> None:
-        # Armed in Hold as soon as PX4 agrees, then AUTO.MISSION; PX4 disarms after 10 s on the
-        # ground without a takeoff, so arming is asked again until both hold.
-        due = self._retry()
-
-        def started() -> bool:
-            if g.armed() and g.mode() == PX4_MISSION_MODE:
-                return True
-            if due():
-                if not g.armed():
-                    g.command(400, 1)  # MAV_CMD_COMPONENT_ARM_DISARM
-                else:
-                    g.set_mode(4, 4)
-            return False
-
-        self.wait("armed in mission mode", started, 90)
-        self.result["armed_at"] = self.t
-
-    def _start_ardupilot(self, g: Gcs) -> None:
-        # Modes asked for before start-up settles are replaced; AUTO does not arm; GUIDED arms once
-        # the EKF uses GPS (~41 s); in AUTO on the ground MISSION_START begins the takeoff.
-        due = self._retry()
-
-        def started() -> bool:
-            if g.armed() and g.mode() == AP_AUTO and self.vehicle.outputs["z"] > 0.2:
-                return True
-            if due():
-                if not g.armed():
-                    if g.mode() != AP_GUIDED:
-                        g.set_mode(AP_GUIDED)
-                    else:
-                        g.command(400, 1)
-                elif g.mode() != AP_AUTO:
-                    if "armed_at" not in self.result:
-                        self.result["armed_at"] = self.t
-                    g.set_mode(AP_AUTO)
-                else:
-                    g.command(300)  # MAV_CMD_MISSION_START
-            return False
-
-        self.wait("armed in AUTO and climbing", started, 150)
-        self.result.setdefault("armed_at", self.t)
 
     def _watch(self, g: Gcs) -> None:
         timeout = self.spec["sim_timeout"]
@@ -304,6 +251,63 @@ class Flight:
             "disarmed_on_ground": bool(g is not None and not g.armed() and last["z"] == 0.0 and last["vz"] == 0.0
                                        and self.result.get("mission_end") is not None),
         }
+
+
+def retry_gate(clock, every_sim: float = 0.5, every_wall: float = 1.0):
+    """A gate that opens once per `every_sim` s of simulated time (or `every_wall` s of wall time)."""
+    state = {"sim": -math.inf, "wall": -math.inf}
+
+    def due() -> bool:
+        if clock() >= state["sim"] or time.monotonic() >= state["wall"]:
+            state["sim"], state["wall"] = clock() + every_sim, time.monotonic() + every_wall
+            return True
+        return False
+    return due
+
+
+def start_mission(autopilot: str, g: Gcs, clock, height, wait) -> float:
+    """Arm and start the uploaded mission; returns the simulated time it armed at. `clock()` is
+    simulated time, `height()` the height above ground (m), `wait(what, condition, sim_timeout)`
+    waits or raises.
+
+    PX4: armed in Hold as soon as it agrees, then AUTO.MISSION; it disarms after 10 s on the ground
+    without a takeoff, so arming is asked again until both hold. ArduPilot: modes asked for before
+    its start-up settles are replaced; AUTO does not arm, GUIDED arms once the EKF uses GPS (~41 s);
+    in AUTO on the ground MISSION_START begins the takeoff."""
+    due = retry_gate(clock)
+    armed_at = []
+
+    def px4_started() -> bool:
+        if g.armed() and g.mode() == PX4_MISSION_MODE:
+            return True
+        if due():
+            if not g.armed():
+                g.command(400, 1)  # MAV_CMD_COMPONENT_ARM_DISARM
+            else:
+                g.set_mode(4, 4)
+        return False
+
+    def ardupilot_started() -> bool:
+        if g.armed() and g.mode() == AP_AUTO and height() > 0.2:
+            return True
+        if due():
+            if not g.armed():
+                if g.mode() != AP_GUIDED:
+                    g.set_mode(AP_GUIDED)
+                else:
+                    g.command(400, 1)
+            elif g.mode() != AP_AUTO:
+                armed_at[:] = armed_at or [clock()]
+                g.set_mode(AP_AUTO)
+            else:
+                g.command(300)  # MAV_CMD_MISSION_START
+        return False
+
+    if autopilot == "px4":
+        wait("armed in mission mode", px4_started, 90)
+    else:
+        wait("armed in AUTO and climbing", ardupilot_started, 150)
+    return armed_at[0] if armed_at else clock()
 
 
 def _finite_or(value: float, default: float) -> float:
