@@ -27,6 +27,7 @@ nav:
   - MAVLink and ground stations: mavlink.md
   - Gateway and co-simulation: gateway.md
   - Real autopilots (PX4, ArduPilot): autopilots.md
+  - Campaigns of missions on Dask: campaigns.md
   - "quad_native.fmu: the model in C": native.md
   - "Air: drag, wind, turbulence, ground effect": air.md
   - "Bad input: limits and promises": robustness.md

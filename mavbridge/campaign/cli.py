@@ -73,6 +73,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mavbridge campaign: FMU {fmu.name}", file=sys.stderr)
     print(f"mavbridge campaign: {len(runs)} runs of {campaign.autopilot} ({len(done)} already done) -> {out}",
           file=sys.stderr)
+    try:
+        import dask.distributed  # noqa: F401
+        import pyarrow  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError as error:
+        print(f"mavbridge campaign needs the sweep extra ({error.name} is missing): pip install 'quadfmu[sweep]'",
+              file=sys.stderr)
+        return 2
     rows, interrupted = run_campaign(campaign, out, args.scheduler, args.workers, args.resume,
                                      progress=not args.no_progress)
     from .report import write_report

@@ -42,8 +42,15 @@ def _env() -> dict:
     return dict(os.environ, QUADFMU_SITL=str(SITL), PYTHONUNBUFFERED="1")
 
 
-def _campaign_command(toml: Path, out: Path, *options: str) -> list[str]:
-    return [str(BIN / "mavbridge"), "campaign", str(toml), "--out", str(out), "--no-progress", *options]
+def _examples(folder: Path) -> Path:
+    """The shipped example campaigns and their plan, copied where a user would have them."""
+    for name in ("px4_wind.toml", "ardupilot_wind.toml", "short_hop.plan"):
+        shutil.copy(EXAMPLES / name, folder)
+    return folder
+
+
+def _mavbridge(*args: str) -> list[str]:
+    return [str(BIN / "mavbridge"), *args]
 
 
 def _descendants(pid: int) -> set[int]:
@@ -139,10 +146,9 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
                                           stdout=open(logs / f"worker{i}.log", "w"),  # noqa: SIM115
                                           stderr=subprocess.STDOUT,
                                           start_new_session=True))
-        out = tmp_path / "px4"
-        campaign = subprocess.Popen(_campaign_command(EXAMPLES / "px4_wind.toml", out, "--scheduler",
-                                                      f"tcp://127.0.0.1:{port}"),
-                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        out = _examples(tmp_path) / "px4_wind_results"
+        campaign = subprocess.Popen(_mavbridge("campaign", "px4_wind.toml", "--scheduler", f"tcp://127.0.0.1:{port}"),
+                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
         victim = procs[1]
         # Its flight is under way once the worker has an autopilot among its descendants (the flight's child).
         _wait("a flight on worker 0", lambda: any("bin/px4 -d -i " in _command(p) for p in _descendants(victim.pid)),
@@ -179,10 +185,10 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
 
 
 def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_the_rest(tmp_path):
-    out = tmp_path / "ardupilot"
-    command = _campaign_command(EXAMPLES / "ardupilot_wind.toml", out, "--workers", "2")
+    out = _examples(tmp_path) / "ardupilot"
+    command = _mavbridge("campaign", "ardupilot_wind.toml", "--out", "ardupilot", "--workers", "2")
     first = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             start_new_session=True)
+                             start_new_session=True, cwd=tmp_path)
     runs = out / "runs"
     _wait("a finished run", lambda: runs.is_dir() and list(runs.glob("*.json")), 300)
     first.send_signal(signal.SIGINT)
@@ -192,9 +198,10 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     kept = {p.stem: p.stat().st_mtime_ns for p in runs.glob("*.json")}
     assert 1 <= len(kept) <= 3
     assert not _alive(_descendants(first.pid))
-    refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120)
+    refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
-    second = subprocess.run([*command, "--resume"], env=_env(), capture_output=True, text=True, timeout=400)
+    second = subprocess.run([*command, "--resume"], env=_env(), capture_output=True, text=True, timeout=400,
+                            cwd=tmp_path)
     assert second.returncode == 0, second.stdout + second.stderr
     assert f"({len(kept)} already done)" in second.stderr
     assert {p.stem: p.stat().st_mtime_ns for p in runs.glob("*.json") if p.stem in kept} == kept  # not flown again
@@ -222,7 +229,8 @@ seed = {{ values = [5, 6] }}
     work = tmp_path / "work"
     work.mkdir()
     env = dict(_env(), TMPDIR=str(work))  # the runs' working folders, where the test finds the autopilot's pid
-    campaign = subprocess.Popen(_campaign_command(toml, out, "--workers", "1"), env=env, stdout=subprocess.PIPE,
+    campaign = subprocess.Popen(_mavbridge("campaign", str(toml), "--out", str(out), "--workers", "1",
+                                           "--no-progress"), env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
     pid_file = _wait("the first run's autopilot",
                      lambda: next(iter(work.glob(f"campaign_{run_ids[0]}_*/autopilot.pid")), None), 120)
