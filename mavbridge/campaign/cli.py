@@ -1,4 +1,5 @@
-"""`mavbridge campaign FILE.toml [--scheduler tcp://HOST:PORT] [--workers N] [--resume] [--out DIR]`
+"""`mavbridge campaign FILE.toml [--scheduler tcp://HOST:PORT] [--workers N] [--resume] [--out DIR]
+[--only RUN_ID]`
 
 Flies every run of the campaign file (docs/campaigns.md), writes the table, the trajectories and
 report.html into DIR (default: NAME_results beside the current directory's files), and prints
@@ -39,6 +40,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_workers, help="local cluster: worker processes (default: one per core)")
     p.add_argument("--resume", action="store_true", help="skip the runs DIR already holds")
     p.add_argument("--out", type=Path, metavar="DIR", help="results folder (default: NAME_results)")
+    p.add_argument("--only", action="append", metavar="RUN_ID",
+                   help="fly only this run (repeatable): the same conditions, seeds and gusts as in the campaign")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -62,6 +65,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = args.out or Path(f"{campaign.name}_results")
     runs = campaign.expand()
+    if args.only:
+        unknown = sorted(set(args.only) - {r["run_id"] for r in runs})
+        if unknown:
+            print(f"mavbridge campaign: {args.file} has no run {unknown[0]!r} (its runs: "
+                  f"{', '.join(r['run_id'] for r in runs[:5])}{' ...' if len(runs) > 5 else ''})", file=sys.stderr)
+            return 2
+        runs = [r for r in runs if r["run_id"] in set(args.only)]
     store = Store(out)
     done = store.finished() & {r["run_id"] for r in runs}
     if done and not args.resume:
@@ -82,10 +92,11 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     rows, interrupted = run_campaign(campaign, out, args.scheduler, args.workers, args.resume,
-                                     progress=not args.no_progress)
+                                     progress=not args.no_progress, only=set(args.only) if args.only else None)
     from .report import write_report
 
-    report = write_report(campaign, Store(out), [r for r in rows if r["run_id"] in {x["run_id"] for x in runs}])
+    rows = [r for r in rows if r["run_id"] in {x["run_id"] for x in runs}]
+    report = write_report(campaign, Store(out), rows)
     passed = sum(r["passed"] for r in rows)
     print(f"{passed}/{len(rows)} runs passed; table {out / 'results.parquet'}, report {report}")
     if interrupted:

@@ -32,12 +32,11 @@ from ..plant.launch import (
     default_ardupilot_defaults,
     px4_command,
     read_param_file,
-    stop_process,
 )
 from ..plant.lockstep import Plant, PlantOptions
 from ..tap import Tap
 from . import metrics
-from .gcs import Gcs, GcsError
+from .gcs import PX4_RATES, Gcs, GcsError
 from .plan import Mission
 
 TRAJECTORY = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
@@ -176,6 +175,8 @@ class Flight:
         self.wait("heartbeat", lambda: g.heartbeat() is not None, 60)
         if self.autopilot == "ardupilot":  # its telemetry streams start when a ground station asks
             g.conn.mav.request_data_stream_send(g.target, 1, 0, 10, 1)  # MAV_DATA_STREAM_ALL at 10 Hz
+        else:
+            g.set_rates(PX4_RATES)
         self.result["autopilot_version"] = g.version()
         if self.autopilot == "ardupilot":  # its mission storage refuses uploads early in start-up (NO_SPACE)
             self.wait("start-up settled", lambda: self.t > AP_SETTLE, 60)
@@ -221,8 +222,9 @@ class Flight:
     def close(self) -> None:
         if self.gcs is not None:
             self.gcs.close()
-        if self.proc is not None:
-            stop_process(self.proc, timeout=2.0)  # an ArduCopter waiting for physics ignores SIGTERM
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()  # the run is over and judged on the plant's side: nothing of the autopilot's to keep
+            self.proc.wait(timeout=10)
         self.plant.stop()
         self.thread.join(timeout=10)
         self.result["plant"] = self.plant.stats()
@@ -345,6 +347,7 @@ def run(spec: dict, instance: int, fmu: Path, workdir: Path) -> dict:
         result["metrics"] = flight.judge_metrics(truth, estimate)
         result["texts"] = [list(t) for t in (flight.gcs.texts[-30:] if flight.gcs else [])]
         result["modes"] = [list(m) for m in (flight.gcs.modes if flight.gcs else [])]
+        result["telemetry"] = dict(flight.gcs.counts) if flight.gcs else {}
         result["sim_time"] = flight.t
     result["wall_time"] = time.monotonic() - wall0
     if not result.get("ok"):

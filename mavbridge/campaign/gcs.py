@@ -20,6 +20,15 @@ from .plan import LAND, Mission
 
 M = mavutil.mavlink
 HEARTBEAT_SIM = 0.5  # s of simulation time between our heartbeats (the autopilot's link-loss timers run on it)
+# PX4's SITL ground-station link streams a dozen messages at 50 Hz of simulated time: at several
+# times real time that is thousands a wall second, parsed by this client in the plant's process
+# (and its interpreter lock). The run needs the position estimate, heartbeats and texts: message
+# id -> rate in Hz of simulated time (0: off).
+PX4_RATES = {M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 10.0, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2.0,
+             M.MAVLINK_MSG_ID_ATTITUDE: 2.0, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0,
+             M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0, M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0,
+             M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 0, M.MAVLINK_MSG_ID_RC_CHANNELS: 0,
+             M.MAVLINK_MSG_ID_OPTICAL_FLOW_RAD: 0, M.MAVLINK_MSG_ID_HIGHRES_IMU: 0, M.MAVLINK_MSG_ID_VFR_HUD: 2.0}
 
 
 class GcsError(RuntimeError):
@@ -35,6 +44,7 @@ class Gcs:
         self.texts: list[tuple[float, int, str]] = []  # (sim time, severity, text)
         self.estimate: list[tuple] = []  # (time_boot s, north, east, down, vn, ve, vd)
         self.modes: list[tuple[float, int]] = []  # (sim time, custom_mode) at each change
+        self.counts: dict[str, int] = {}  # messages received, per type
         self.wanted: queue.Queue = queue.Queue()
         self.watch: set[str] = set()
         self._stop = threading.Event()
@@ -60,6 +70,7 @@ class Gcs:
             if m is None or m.get_srcSystem() != self.target:
                 continue
             kind = m.get_type()
+            self.counts[kind] = self.counts.get(kind, 0) + 1
             if kind == "HEARTBEAT":
                 if m.get_srcComponent() != 1:
                     continue
@@ -90,6 +101,11 @@ class Gcs:
 
     def set_mode(self, custom_mode: int, custom_sub: int = 0) -> None:
         self.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode, custom_sub)
+
+    def set_rates(self, rates: dict[int, float]) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for each message id (rate in Hz; 0 turns it off)."""
+        for message, hz in rates.items():
+            self.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, message, 1e6 / hz if hz > 0 else -1)
 
     def expect(self, types: set[str], timeout: float):
         deadline = time.monotonic() + timeout

@@ -125,15 +125,16 @@ def default_workers() -> int:
 
 
 def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, workers: int | None = None,
-                 resume: bool = False, progress: bool = True) -> tuple[list[dict], bool]:
-    """Fly every run not yet on disk; returns (all rows, interrupted)."""
+                 resume: bool = False, progress: bool = True, only: set[str] | None = None
+                 ) -> tuple[list[dict], bool]:
+    """Fly every run (of `only`, when given) not yet on disk; returns (all rows, interrupted)."""
     from dask.distributed import Client, LocalCluster, as_completed
     from tqdm import tqdm
 
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO lines would drown the progress bar
 
     store = Store(out)
-    runs = campaign.expand()
+    runs = [r for r in campaign.expand() if only is None or r["run_id"] in only]
     for r in runs:
         r["flight"]["thresholds"] = campaign.thresholds
     done = store.finished() if resume else set()

@@ -247,3 +247,14 @@ seed = {{ values = [5, 6] }}
     assert runs["error"] == killed["error"]
     assert instances.instance_free("px4", killed["instance"])
     assert not list(work.glob("campaign_*"))  # working folders removed
+    # One run id flown again: the same conditions; it lands where it landed before, give or take
+    # what the autopilots' own threads make of the lockstep (docs/campaigns.md, repeatability).
+    again = subprocess.run(_mavbridge("campaign", str(toml), "--only", flown["run_id"], "--out",
+                                      str(tmp_path / "again"), "--no-progress"),
+                           env=_env(), capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    (repeat,) = _rows(tmp_path / "again")
+    assert repeat["run_id"] == flown["run_id"] and repeat["seed"] == flown["seed"] == 6
+    first, second = (pq.read_table(folder / "trajectories.parquet").to_pylist()[-1]
+                     for folder in (out, tmp_path / "again"))
+    assert abs(first["x"] - second["x"]) < 0.5 and abs(first["y"] - second["y"]) < 0.5, (first, second)
