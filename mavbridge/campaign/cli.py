@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mavbridge campaign: {out} already holds {len(done)} finished run(s) of this campaign: "
               f"--resume to go on with them, or choose another --out", file=sys.stderr)
         return 2
-    if args.scheduler is None:  # the local workers find it in the cache; remote ones choose their own
+    fmu = None
+    if args.scheduler is None:  # the local workers fly this one; remote ones choose their own
         fmu = choose_fmu(campaign.fmu, lambda text: print(f"mavbridge campaign: {text}", file=sys.stderr))
         print(f"mavbridge campaign: FMU {fmu.name}", file=sys.stderr)
     print(f"mavbridge campaign: {len(runs)} runs of {campaign.autopilot} ({len(done)} already done) -> {out}",
@@ -92,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     rows, interrupted = run_campaign(campaign, out, args.scheduler, args.workers, args.resume,
-                                     progress=not args.no_progress, only=set(args.only) if args.only else None)
+                                     progress=not args.no_progress, only=set(args.only) if args.only else None,
+                                     fmu_path=fmu)
     from .report import write_report
 
     rows = [r for r in rows if r["run_id"] in {x["run_id"] for x in runs}]

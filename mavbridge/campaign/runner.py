@@ -9,6 +9,7 @@ whose workers each run one flight per thread slot (`dask worker --nthreads N`).
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -30,6 +31,11 @@ from .store import Store
 
 log = logging.getLogger("mavbridge.campaign")
 KILL_WAIT = 10.0  # s for a killed run's processes to be gone (their ports with them)
+
+
+@functools.lru_cache(maxsize=8)
+def _chosen(request: str) -> Path:
+    return choose_fmu(request)
 
 
 def choose_fmu(request: str, announce=None) -> Path:
@@ -82,7 +88,9 @@ def fly_run(run: dict) -> dict:
     truth = np.zeros((0, len(TRAJECTORY) + 2))
     estimate = np.zeros((0, len(ESTIMATE)))
     try:
-        fmu = choose_fmu(flight["fmu"])
+        # The client's choice where it has one on this machine (a local cluster), else this worker's own.
+        local = run.get("fmu_path")
+        fmu = Path(local) if local and Path(local).is_file() else _chosen(flight["fmu"])
         with acquire(flight["autopilot"]) as instance, tempfile.TemporaryDirectory(
                 prefix=f"campaign_{run['run_id']}_") as tmp:
             work = Path(tmp)
@@ -125,8 +133,8 @@ def default_workers() -> int:
 
 
 def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, workers: int | None = None,
-                 resume: bool = False, progress: bool = True, only: set[str] | None = None
-                 ) -> tuple[list[dict], bool]:
+                 resume: bool = False, progress: bool = True, only: set[str] | None = None,
+                 fmu_path: Path | None = None) -> tuple[list[dict], bool]:
     """Fly every run (of `only`, when given) not yet on disk; returns (all rows, interrupted)."""
     from dask.distributed import Client, LocalCluster, as_completed
     from tqdm import tqdm
@@ -137,6 +145,7 @@ def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, wo
     runs = [r for r in campaign.expand() if only is None or r["run_id"] in only]
     for r in runs:
         r["flight"]["thresholds"] = campaign.thresholds
+        r["fmu_path"] = str(fmu_path) if fmu_path is not None else None
     done = store.finished() if resume else set()
     todo = [r for r in runs if r["run_id"] not in done]
     cluster = None
