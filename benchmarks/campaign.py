@@ -157,6 +157,9 @@ def main() -> int:
             print(f"  two in parallel / one at a time: {(two[0] / two[1]) / (one[0] / one[1]):.2f}x (goal >= 1.6)")
             print(f"  campaign wall per simulated s / by hand: {(one[1] / one[0]) / (hand_wall / hand_sim):.2f}x "
                   f"(goal <= 1.10)")
+            tasks = sum(r["wall_time"] for r in one[2])
+            print(f"  the same for the runs alone (the tasks' wall time, without the cluster's start and the "
+                  f"report): {(tasks / one[0]) / (hand_wall / hand_sim):.2f}x")
             for name, (out, rows) in (("one at a time", (tmp / "one", one[2])), ("in parallel", (tmp / "two", two[2]))):
                 landing, track = repeat_spread(out, rows)
                 print(f"  repeat of one run ({name}): landing points {landing * 100:.1f} cm apart, tracks at most "
