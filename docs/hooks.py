@@ -13,7 +13,7 @@ MARKER = re.compile(r"<!-- variables: (\w+) -->")
 
 
 def _tables() -> dict:
-    from mavbridge.gateway_variables import GATEWAY_VARIABLES
+    from mavbridge.gateway.variables import GATEWAY_VARIABLES
     from quadfmu.fmu.variables import QUAD_VARIABLES
 
     return {"quad": QUAD_VARIABLES, "gateway": GATEWAY_VARIABLES}

@@ -23,15 +23,15 @@ from pathlib import Path
 
 from fmpy import extract
 
-from .autopilot import Autopilot, AutopilotConfig
+from .autopilot.core import Autopilot, AutopilotConfig
+from .autopilot.station import RECEIVE_BUDGET, Station
 from .clock import Pacer
-from .codec import RxCounters
-from .dialect import mavlink as M
 from .geo import PX4_SITL_HOME, Home
-from .host import FmuHost, StepFailed, default_fmu_path
-from .link import Endpoint, Link, parse_endpoint
-from .station import RECEIVE_BUDGET, Station
-from .tlog import Tlog
+from .hosting import FmuHost, StepFailed, default_fmu_path
+from .wire.codec import RxCounters
+from .wire.dialect import mavlink as M
+from .wire.link import Endpoint, Link, parse_endpoint
+from .wire.tlog import Tlog
 
 log = logging.getLogger("mavbridge")
 

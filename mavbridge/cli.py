@@ -23,9 +23,9 @@ import sys
 from pathlib import Path
 
 from .air import air_start_values, parse_turbulence, parse_wind  # air (issue 13)
-from .codec import parse_signing_key
 from .geo import PX4_SITL_HOME, Home
-from .link import parse_endpoint
+from .wire.codec import parse_signing_key
+from .wire.link import parse_endpoint
 
 
 def _number(text: str, what: str) -> float:

@@ -1,6 +1,6 @@
 """Hosting FMUs in this process through fmpy: the one FMI logger, instances, and scenario runs.
 
-Used by quadfmu's scenario runner and sweeps (FmuHost below) and by mavbridge (mavbridge/host.py
+Used by quadfmu's scenario runner and sweeps (FmuHost below) and by mavbridge (mavbridge/hosting.py
 steps its instances through instantiate() and free_instance() and reads their messages here).
 
 pythonfmu slaves run in the host's interpreter and import their code through sys.path and

@@ -10,7 +10,7 @@ from pathlib import Path
 import fmuhost
 import pytest
 
-from mavbridge.gateway_build import build_gateway, gateway_spec
+from mavbridge.gateway.build import build_gateway, gateway_spec
 from quadfmu.fmu.build import build_quad, build_tag, quad_spec
 
 

@@ -13,7 +13,7 @@ import time
 
 from pymavlink.dialects.v20 import development as M
 
-from mavbridge.params import BRIDGE_PARAMETERS
+from mavbridge.autopilot.param_service import BRIDGE_PARAMETERS
 from quadfmu.fmu.variables import QUAD_VARIABLES
 
 N_PARAMS = sum(v.causality == "parameter" for v in QUAD_VARIABLES) + len(BRIDGE_PARAMETERS)

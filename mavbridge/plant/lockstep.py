@@ -24,7 +24,7 @@ from quadfmu.core.sensors import earth_field
 from quadfmu.vehicles import preset
 
 from ..clock import Pacer
-from ..host import FmuHost, StepFailed
+from ..hosting import FmuHost, StepFailed
 from .ardupilot import MIN_RATE, ArduPilotLink, motor_commands, state_json
 from .profiles import ARDUPILOT_HOME, PROFILES, PX4, Profile
 from .px4 import ARMED_FLAG, GPS_RATE, MAG_BARO_RATE, Px4Link, hil_gps, hil_sensor, hil_state_quaternion
@@ -368,7 +368,7 @@ class Plant:
     def __init__(self, options: PlantOptions) -> None:
         from fmpy import extract
 
-        from ..host import default_fmu_path
+        from ..hosting import default_fmu_path
 
         if options.autopilot not in PROFILES:
             raise ValueError(f"autopilot {options.autopilot!r}: expected one of {', '.join(PROFILES)}")

@@ -17,8 +17,8 @@ import socket
 from quadfmu.core.frames import quaternion_enu_to_ned
 from quadfmu.core.sensors import ISA_EXPONENT, ISA_LAPSE, ISA_P0, ISA_T0
 
-from ..codec import Decoder, Encoder
-from ..dialect import mavlink as M
+from ..wire.codec import Decoder, Encoder
+from ..wire.dialect import mavlink as M
 
 log = logging.getLogger("mavbridge")
 

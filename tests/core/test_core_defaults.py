@@ -5,8 +5,9 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from mavbridge import autopilot, telemetry
-from mavbridge.gateway_variables import GATEWAY_VARIABLES
+from mavbridge.autopilot import core as autopilot
+from mavbridge.autopilot import telemetry
+from mavbridge.gateway.variables import GATEWAY_VARIABLES
 from quadfmu.core import Inputs, Params
 from quadfmu.core.codes import Formulation, Frame, Integrator, Mode
 from quadfmu.core.params import FORMULATIONS, FRAMES, INTEGRATORS

@@ -12,7 +12,7 @@ import fmuhost
 from mavbridge_gcs import GroundStation
 from pymavlink.dialects.v20 import development as M
 
-from mavbridge.gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE
+from mavbridge.gateway.variables import GATEWAY_COMMANDS, GATEWAY_STATE
 
 STEP = 0.004
 

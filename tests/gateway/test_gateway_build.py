@@ -11,7 +11,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from mavbridge.gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
+from mavbridge.gateway.variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
 from quadfmu.fmu.variables import QUAD_VARIABLES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -38,8 +38,8 @@ def test_gateway_fmu_is_valid_documented_and_wired_like_quad(gateway_fmu):
         names = z.namelist()
     assert all(f"<td>{v.name}</td>" in page for v in GATEWAY_VARIABLES)
     # it carries mavbridge's protocol modules, not the FMU host or the bridge loop
-    assert any(n.endswith("/mavbridge/autopilot.py") for n in names)
-    assert not any(n.endswith(("/mavbridge/host.py", "/mavbridge/bridge.py")) for n in names)
+    assert any(n.endswith("/mavbridge/autopilot/core.py") for n in names)
+    assert not any(n.endswith(("/mavbridge/hosting.py", "/mavbridge/bridge.py")) for n in names)
 
 
 @pytest.mark.slow
@@ -104,7 +104,7 @@ def test_an_fmu_carries_exactly_its_slaves_imports(tmp_path):
 
 
 def test_gateway_fmu_files_are_the_gateway_slaves_imports(gateway_fmu):
-    from mavbridge.gateway_build import gateway_spec
+    from mavbridge.gateway.build import gateway_spec
     from quadfmu.fmu.build import build_tag, imported_sources
 
     spec = gateway_spec()
@@ -112,4 +112,4 @@ def test_gateway_fmu_files_are_the_gateway_slaves_imports(gateway_fmu):
     with zipfile.ZipFile(gateway_fmu) as z:
         carried = sorted(n.removeprefix(package) for n in z.namelist() if n.startswith(package))
     assert carried == sorted(dest for _, dest in imported_sources(spec))
-    assert "mavbridge/gateway_variables.py" in carried and "mavbridge/autopilot.py" in carried
+    assert "mavbridge/gateway/variables.py" in carried and "mavbridge/autopilot/core.py" in carried

@@ -11,7 +11,7 @@ from gateway_loop import STEP, Lockstep, fly_takeoff_hold_land
 from mavbridge_gcs import free_port as free_udp_port
 from pymavlink.dialects.v20 import development as M
 
-from mavbridge.station import RECEIVE_BUDGET
+from mavbridge.autopilot.station import RECEIVE_BUDGET
 
 pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
 

@@ -18,7 +18,7 @@ from mavbridge_gcs import free_port as free_udp_port
 from pymavlink.dialects.v20 import development as M
 from test_gateway_fmpy import FLIGHTS
 
-from mavbridge.gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE
+from mavbridge.gateway.variables import GATEWAY_COMMANDS, GATEWAY_STATE
 
 pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`
 

@@ -11,9 +11,9 @@ import time
 import pytest
 from mavbridge_gcs import M
 
-from mavbridge import codec
-from mavbridge.codec import Decoder
-from mavbridge.telemetry import statustext_chunks
+from mavbridge.autopilot.telemetry import statustext_chunks
+from mavbridge.wire import codec
+from mavbridge.wire.codec import Decoder
 
 GCS = M.MAVLink(None, srcSystem=255, srcComponent=190)
 

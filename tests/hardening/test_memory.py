@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from mavbridge.autopilot import Autopilot, AutopilotConfig
-from mavbridge.dialect import mavlink as M
-from mavbridge.link import parse_endpoint
-from mavbridge.station import Station
+from mavbridge.autopilot.core import Autopilot, AutopilotConfig
+from mavbridge.autopilot.station import Station
+from mavbridge.wire.dialect import mavlink as M
+from mavbridge.wire.link import parse_endpoint
 
 CYCLES = 2000
 LIMIT_MB = 5.0
@@ -70,7 +70,7 @@ def test_tcp_reconnects_do_not_grow_the_station():
     """500 TCP clients connect, send a HEARTBEAT and leave: the station keeps no parser per client."""
     import socket
 
-    from mavbridge.params import FmuParameter
+    from mavbridge.contract import FmuParameter
 
     port = _free_port()
     autopilot = Autopilot(AutopilotConfig(sysid=1), [FmuParameter("m", "Real", True, 0.468)], None)

@@ -16,9 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import development as M
 
-from mavbridge.autopilot import Autopilot, AutopilotConfig
-from mavbridge.codec import Decoder
-from mavbridge.params import FmuParameter
+from mavbridge.autopilot.core import Autopilot, AutopilotConfig
+from mavbridge.contract import FmuParameter
+from mavbridge.wire.codec import Decoder
 from quadfmu.core import InputError, Inputs, Params, QuadError, Vehicle
 from quadfmu.fmu.variables import QUAD_VARIABLES
 from quadfmu.scenarios.spec import SCENARIO_DIR, ScenarioError, parse_scenario

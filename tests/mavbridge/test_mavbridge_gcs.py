@@ -8,7 +8,7 @@ import time
 import pytest
 from mavbridge_gcs import N_PARAMS, M, Timeout, free_port
 
-from mavbridge import modes
+from mavbridge.autopilot import modes
 from quadfmu.core.frames import quaternion_from_euler
 
 pytestmark = pytest.mark.slow  # real time, subprocesses or clusters: outside `-m "not slow"`

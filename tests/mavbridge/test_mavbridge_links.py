@@ -8,7 +8,7 @@ import time
 import pytest
 from mavbridge_gcs import M, free_port
 
-from mavbridge.link import parse_endpoint
+from mavbridge.wire.link import parse_endpoint
 
 
 def test_connection_strings_parse_and_shift_per_instance():

@@ -7,9 +7,9 @@ import math
 import pytest
 from pymavlink.dialects.v20 import development as M
 
-from mavbridge import modes
+from mavbridge.autopilot import modes
 from mavbridge.bridge import BridgeOptions, Vehicle
-from mavbridge.codec import Decoder
+from mavbridge.wire.codec import Decoder
 from quadfmu.core.frames import quaternion_from_euler
 
 STEP = 0.004

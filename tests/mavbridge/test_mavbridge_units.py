@@ -9,12 +9,10 @@ import time
 import pytest
 from pymavlink.dialects.v20 import development as M
 
-from mavbridge import modes, telemetry
-from mavbridge.autopilot import ZERO_STATE, Autopilot, AutopilotConfig
-from mavbridge.clock import Pacer
-from mavbridge.codec import Decoder, Encoder, signing_timestamp
-from mavbridge.params import FmuParameter, ParamResult, mavlink_name
-from mavbridge.setpoints import (
+from mavbridge.autopilot import modes, telemetry
+from mavbridge.autopilot.core import ZERO_STATE, Autopilot, AutopilotConfig
+from mavbridge.autopilot.param_service import mavlink_name
+from mavbridge.autopilot.setpoints import (
     SetpointError,
     attitude_setpoint,
     position_setpoint,
@@ -22,6 +20,9 @@ from mavbridge.setpoints import (
     sticks_from_manual_control,
     sticks_from_rc_override,
 )
+from mavbridge.clock import Pacer
+from mavbridge.contract import FmuParameter, ParamResult
+from mavbridge.wire.codec import Decoder, Encoder, signing_timestamp
 from quadfmu.core.frames import euler_from_quaternion, quaternion_from_euler
 from quadfmu.fmu.variables import QUAD_VARIABLES
 
@@ -259,7 +260,7 @@ def test_a_dropped_packet_is_counted_and_logged_at_debug_with_its_traceback(capl
     with caplog.at_level(logging.DEBUG, logger="mavbridge"):
         assert d.datagram(bytes(flipped)) == []
     assert d.counters.bad >= 1
-    (record,) = [r for r in caplog.records if r.name == "mavbridge.codec"]
+    (record,) = [r for r in caplog.records if r.name == "mavbridge.wire.codec"]
     assert record.levelno == logging.DEBUG and record.exc_info is not None
     assert "Traceback" in caplog.text
 

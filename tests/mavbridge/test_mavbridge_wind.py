@@ -9,8 +9,8 @@ import pytest
 from pymavlink.dialects.v20 import development as M
 from test_mavbridge_lockstep import STEP, Recorder, Sim
 
-from mavbridge import modes
 from mavbridge.air import DRAG, air_start_values
+from mavbridge.autopilot import modes
 from mavbridge.bridge import BridgeOptions, Vehicle
 from mavbridge.cli import main, make_parser
 

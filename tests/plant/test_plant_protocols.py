@@ -20,12 +20,12 @@ from pathlib import Path
 import pytest
 from mavbridge_gcs import free_port
 
-from mavbridge.codec import Decoder, Encoder
-from mavbridge.dialect import mavlink as M
 from mavbridge.plant.ardupilot import parse_servo_packet, state_json
 from mavbridge.plant.lockstep import Plant, PlantOptions
 from mavbridge.plant.profiles import ARDUPILOT, PLUS, PX4, X
 from mavbridge.plant.px4 import hil_sensor, pressure_altitude
+from mavbridge.wire.codec import Decoder, Encoder
+from mavbridge.wire.dialect import mavlink as M
 from quadfmu.core.motors import command_for_rotor_speed
 from quadfmu.core.params import Params
 from quadfmu.vehicles import preset

@@ -15,8 +15,8 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from ..wire.dialect import mavlink as M
 from . import modes, telemetry
-from .dialect import mavlink as M
 
 log = logging.getLogger(__name__)
 

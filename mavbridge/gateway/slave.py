@@ -17,13 +17,13 @@ import socket
 
 from quadfmu.fmu.adapter import TableSlave
 
-from .autopilot import Autopilot, AutopilotConfig
-from .codec import parse_signing_key
-from .gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
-from .geo import Home
-from .link import parse_endpoint
-from .params import FmuParameter, ParamResult
-from .station import Station
+from ..autopilot.core import Autopilot, AutopilotConfig
+from ..autopilot.station import Station
+from ..contract import FmuParameter, ParamResult
+from ..geo import Home
+from ..wire.codec import parse_signing_key
+from ..wire.link import parse_endpoint
+from .variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
 
 # quad.fmu parameters the gateway mirrors, read-only: FMI cannot tune another FMU's parameters.
 MIRRORED = ("m", "g", "k", "omega_max")

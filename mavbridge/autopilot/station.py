@@ -1,6 +1,6 @@
 """One vehicle's MAVLink side: its links, parsers, encoder and autopilot; no FMU and no clock.
 
-The bridge (bridge.Vehicle, which adds an FMU host) and the gateway FMU (gateway_fmu.py, whose
+The bridge (bridge.Vehicle, which adds an FMU host) and the gateway FMU (gateway/slave.py, whose
 FMU is elsewhere in the co-simulation) both move messages through this one piece.
 """
 
@@ -9,10 +9,10 @@ from __future__ import annotations
 import logging
 import time
 
-from .autopilot import Autopilot
-from .codec import Decoder, Encoder, RxCounters
-from .link import Endpoint, Link, open_link
-from .tlog import Tlog
+from ..wire.codec import Decoder, Encoder, RxCounters
+from ..wire.link import Endpoint, Link, open_link
+from ..wire.tlog import Tlog
+from .core import Autopilot
 
 log = logging.getLogger("mavbridge")
 

@@ -16,13 +16,14 @@ from dataclasses import dataclass, field
 
 from quadfmu.core.params import Params
 
+from ..contract import FmuParameter, ParamResult
+from ..geo import PX4_SITL_HOME, Home
+from ..wire.dialect import mavlink as M
 from . import failsafe, modes, telemetry
-from .commands import ACCEPTED, DENIED, CommandService, Outcome
-from .dialect import mavlink as M
+from .command_service import ACCEPTED, DENIED, CommandService, Outcome
 from .flight import Guidance, Limits, Target
-from .geo import PX4_SITL_HOME, Home
 from .missions import MissionService
-from .params import FmuParameter, ParamResult, ParamService, lift_problem
+from .param_service import ParamService, lift_problem
 from .setpoints import (
     PositionSetpoint,
     SetpointError,

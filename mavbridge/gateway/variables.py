@@ -1,14 +1,14 @@
 """mavlink_gateway.fmu's variable table: quad.fmu's outputs in, its inputs out, under the same names.
 
 It travels inside the gateway FMU (the slave registers it in table order; value references are
-positions), and is written out as modelDescription.xml by quadfmu's builder (gateway_build.py).
+positions), and is written out as modelDescription.xml by quadfmu's builder (build.py).
 """
 
 from __future__ import annotations
 
 from quadfmu.fmu.variables import QUAD_VARIABLES, Var
 
-from .geo import PX4_SITL_HOME
+from ..geo import PX4_SITL_HOME
 
 
 def _quad(name: str) -> Var:

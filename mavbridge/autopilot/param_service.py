@@ -15,7 +15,8 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from .dialect import mavlink as M
+from ..contract import FmuParameter, ParamResult
+from ..wire.dialect import mavlink as M
 
 MAX_NAME = 16
 FMU_PREFIX = "QUAD_"
@@ -39,28 +40,6 @@ def lift_problem(m: float, g: float, k: float, omega_max: float) -> str:
     """Why the rotors cannot carry the weight ("" if they can)."""
     weight, thrust = m * g, 4.0 * k * omega_max**2
     return f"cannot lift: weight {weight:.3g} N > max thrust {thrust:.3g} N" if weight >= thrust else ""
-
-
-@dataclass(frozen=True)
-class FmuParameter:
-    """One FMU parameter as the host reports it."""
-
-    name: str
-    type: str  # Real | Integer | Boolean
-    tunable: bool
-    value: float
-    unit: str | None = None
-    description: str = ""
-
-
-@dataclass(frozen=True)
-class ParamResult:
-    """The host's verdict on one parameter change."""
-
-    name: str  # FMU name
-    accepted: bool
-    value: float  # the value the FMU runs with now
-    reason: str = ""
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 quadfmu finds this spec through the `quadfmu.fmus` entry point (pyproject.toml), so
 `quadfmu build --gateway` and `quadfmu cosim` build the gateway without quadfmu importing
-mavbridge. The files the FMU carries are gateway_fmu.py's imports, followed by the builder.
+mavbridge. The files the FMU carries are slave.py's imports, followed by the builder.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ from pathlib import Path
 from quadfmu.fmu.build import PACKAGE_ROOT, FmuSpec, build_fmu
 from quadfmu.fmu.documentation import variables_table
 
-from .gateway_variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
+from .variables import GATEWAY_COMMANDS, GATEWAY_STATE, GATEWAY_VARIABLES
 
-BRIDGE_ROOT = Path(__file__).resolve().parent
+BRIDGE_ROOT = Path(__file__).resolve().parent.parent  # mavbridge/
 
 
 def gateway_spec() -> FmuSpec:
@@ -24,8 +24,8 @@ def gateway_spec() -> FmuSpec:
         description="MAVLink 2 gateway for quad.fmu: ground stations (QGroundControl, MAVProxy, MAVSDK) fly it "
                     "inside any FMI co-simulation; needs pymavlink in the host's Python",
         variables=GATEWAY_VARIABLES,
-        slave_source=BRIDGE_ROOT / "gateway_fmu.py",
-        slave_package="mavbridge",
+        slave_source=BRIDGE_ROOT / "gateway" / "slave.py",
+        slave_package="mavbridge.gateway",
         packages=(("quadfmu", PACKAGE_ROOT), ("mavbridge", BRIDGE_ROOT)),
         default_experiment={"startTime": "0", "stopTime": "10", "stepSize": "0.004"},
         documentation=write_gateway_documentation,

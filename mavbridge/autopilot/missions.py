@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from .dialect import mavlink as M
+from ..wire.dialect import mavlink as M
 
 
 class MissionService:

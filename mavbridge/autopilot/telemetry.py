@@ -19,9 +19,9 @@ from quadfmu.core.frames import (
 )
 from quadfmu.core.params import Params
 
+from ..geo import PX4_SITL_HOME, Home, ned_to_geodetic
+from ..wire.dialect import mavlink as M
 from . import modes
-from .dialect import mavlink as M
-from .geo import PX4_SITL_HOME, Home, ned_to_geodetic
 
 # Default rates (Hz), interface.md; 0 = only on request.
 DEFAULT_RATES = {

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .dialect import mavlink as M
+from ..wire.dialect import mavlink as M
 
 # PX4 main modes and AUTO sub modes (px4_custom_mode.h)
 PX4_POSCTL, PX4_AUTO, PX4_OFFBOARD, PX4_STABILIZED = 3, 4, 6, 7

@@ -22,11 +22,9 @@ from quadfmu.core.errors import QuadError
 from quadfmu.core.params import Params
 from quadfmu.host import error_reason, free_instance, instantiate, process_logger
 
-from .params import FmuParameter, ParamResult
-from .setpoints import FMU_INPUTS
+from .contract import FMU_INPUTS, FmuParameter, ParamResult
 
 _PARAMS_FIELDS = {f.name for f in fields(Params)}
-
 
 class StepFailed(RuntimeError):
     """doStep did not complete; the message is what the FMU logged."""

@@ -13,11 +13,10 @@ from dataclasses import dataclass
 
 from quadfmu.core.frames import euler_from_quaternion, euler_ned_to_enu, ned_to_enu
 
-from .dialect import mavlink as M
+from ..contract import FMU_INPUTS
+from ..wire.dialect import mavlink as M
 
 # --- quad.fmu inputs -----------------------------------------------------------------------
-FMU_INPUTS = ("mode", "omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref",
-              "thrust_ref", "x_ref", "y_ref", "z_ref")
 FMU_MODE_ROTORS, FMU_MODE_ATTITUDE, FMU_MODE_POSITION = 0, 1, 2
 # thrust_ref = 0 tells the FMU to hold the weight, so "no thrust" is this small positive force.
 MIN_THRUST = 1e-6  # N
