@@ -10,7 +10,7 @@ import sys
 from fmpy import extract, instantiate_fmu, read_model_description
 
 from quadfmu.core.codes import Mode
-from quadfmu.fmu.cache import cached_fmu
+from quadfmu.registry import cached_fmu
 
 fmu = sys.argv[1] if len(sys.argv) > 1 else str(cached_fmu())
 md = read_model_description(fmu)

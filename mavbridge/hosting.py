@@ -1,4 +1,4 @@
-"""Hosts quad.fmu with fmpy's FMU2Slave: start values, inputs, parameter changes, steps, outputs.
+"""Hosts quad.fmu (or quad_native.fmu) with fmpy's FMU2Slave: start values, inputs, parameter changes, steps, outputs.
 
 A thin mavbridge layer over quadfmu.host (which owns the FMI logger and the instances' life):
 the FMU is extracted once; its instance starts with ground contact on (landed, rotors stopped)
@@ -30,15 +30,21 @@ class StepFailed(RuntimeError):
     """doStep did not complete; the message is what the FMU logged."""
 
 
-# --- finding quad.fmu ------------------------------------------------------------------------
+# --- finding the FMU ---------------------------------------------------------------------------
 def default_fmu_path() -> Path:
-    """$QUADFMU_FMU if set, else quad.fmu from the user cache (quadfmu.fmu.cache), built on first use."""
+    """The FMU to fly when none is named, said in one log line: $QUADFMU_FMU if set, else
+    quad_native.fmu from the user cache where this machine can build it, else quad.fmu
+    (quadfmu.registry), built on first use."""
+    log = logging.getLogger("mavbridge")
     env = os.environ.get("QUADFMU_FMU")
     if env:
+        log.info("flying %s ($QUADFMU_FMU)", env)
         return Path(env)
-    from quadfmu.fmu.cache import cached_fmu
+    from quadfmu.registry import default_vehicle_fmu
 
-    return cached_fmu("quad", logging.getLogger("mavbridge").info)
+    path, which = default_vehicle_fmu(log.info)
+    log.info("%s", which)
+    return path
 
 
 class FmuHost:

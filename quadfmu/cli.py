@@ -9,35 +9,31 @@ from __future__ import annotations
 
 import argparse
 import sys
-from functools import partial
 from pathlib import Path
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .fmu.build import build_fmu, spec_named
+    from .registry import QUAD, QUAD_NATIVE, fmu_kind
 
-    models = ["quad"] if not (args.gateway or args.native) or args.all else []
+    models = [QUAD] if not (args.gateway or args.native) or args.all else []
     if args.gateway or args.all:
         models.append("mavlink_gateway")
+    if args.native:  # not part of --all: it needs a C compiler
+        models.append(QUAD_NATIVE)
     try:
-        specs = [spec_named(model) for model in models]
+        kinds = [fmu_kind(model) for model in models]
     except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
         print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
         return 2
-    builders = [(f"{spec.model_identifier}.fmu", partial(build_fmu, spec)) for spec in specs]
-    if args.native:  # not part of --all: it needs a C compiler
-        from .native.build import build_native
-
-        builders.append(("quad_native.fmu", build_native))
     out = Path(args.output) if args.output else Path.cwd()
-    if len(builders) > 1 and out.suffix == ".fmu":
-        print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",
+    if len(kinds) > 1 and out.suffix == ".fmu":
+        print(f"quadfmu build: --output {out} names one file; this writes {len(kinds)} FMUs, give a folder",
               file=sys.stderr)
         return 2
-    for name, build in builders:
-        target = out / name if out.is_dir() or out.suffix != ".fmu" else out
+    for kind in kinds:
+        target = out / kind.file_name if out.is_dir() or out.suffix != ".fmu" else out
         try:
-            print(f"wrote {build(target)}")
+            print(f"wrote {kind.build(target)}")
         except OSError as error:  # an unwritable or impossible --output
             print(f"quadfmu build: cannot write {target}: {error}", file=sys.stderr)
             return 2

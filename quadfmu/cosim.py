@@ -47,19 +47,18 @@ def system_path(system: str | Path) -> Path:
 def prepare_system(system: str | Path, workdir: Path, announce=print) -> Path:
     """The system structure to load. Components whose source is this project's FMU by name
     (quad.fmu, mavlink_gateway.fmu, quad_native.fmu) with no such file beside the .ssd take it from the user
-    cache (quadfmu.fmu.cache), built on first use; the .ssd is then rewritten into `workdir`
+    cache (quadfmu.registry), built on first use; the .ssd is then rewritten into `workdir`
     with every relative source made absolute. Otherwise the .ssd is loaded as it is."""
     from xml.etree import ElementTree as ET
 
-    from .fmu.build import fmu_specs
-    from .fmu.cache import cached_fmu, cached_native
+    from .registry import cached_fmu, fmu_kinds
 
     ssd = system_path(system)
     try:
         tree = ET.parse(ssd)
     except ET.ParseError as error:
         raise CosimError(f"{ssd}: not valid XML: {error}") from None
-    models = fmu_specs()
+    models = fmu_kinds()
     cached = {}
     for component in tree.getroot().iter(f"{SSD}Component"):
         source = component.get("source", "")
@@ -67,9 +66,10 @@ def prepare_system(system: str | Path, workdir: Path, announce=print) -> Path:
         if not source.endswith(".fmu") or (ssd.parent / source).is_file():
             continue
         if model in models:
-            cached[source] = cached_fmu(models[model](), announce)
-        elif model == "quad_native":  # built by its own C builder, cached the same way
-            cached[source] = cached_native(announce)
+            try:
+                cached[source] = cached_fmu(model, announce)
+            except RuntimeError as error:  # quad_native.fmu without a C compiler
+                raise CosimError(f"{ssd}: component {source}: {error}") from None
     if not cached:
         return ssd
     # A text edit, not an XML rewrite: libcosim matches the namespace prefixes (ssd:...) literally.

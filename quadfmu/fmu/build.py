@@ -333,52 +333,8 @@ def _xml_value(value) -> str:
     return str(value)
 
 
-def fmu_version(path: Path) -> str:
-    """The `version` attribute of an FMU's modelDescription.xml (the builder writes its build tag there)."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            return ET.fromstring(z.read("modelDescription.xml")).get("version", "")
-    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
-        return ""
-
-
-def ensure_built(spec: FmuSpec, path: Path, announce: Callable[[str], None] | None = None) -> Path:
-    """`path`, built first when it is missing or was built from other sources."""
-    path = Path(path)
-    if not path.is_file():
-        reason = "missing"
-    elif fmu_version(path) != build_tag(spec):
-        reason = "the model's sources changed since it was built"
-    else:
-        return path
-    if announce is not None:
-        announce(f"building {path} ({reason})")
-    return build_fmu(spec, path)
-
-
 def build_quad(dest: Path | str = "quad.fmu") -> Path:
     """Build quad.fmu (default: in the current directory)."""
     return build_fmu(quad_spec(), Path(dest))
 
 
-# FMUs other packages define (mavbridge's mavlink_gateway.fmu): entry points in this group name
-# a function returning an FmuSpec. quadfmu builds them without importing those packages itself.
-SPEC_ENTRY_POINTS = "quadfmu.fmus"
-
-
-def fmu_specs() -> dict[str, Callable[[], FmuSpec]]:
-    """Every FMU this installation can build: model identifier -> spec factory."""
-    from importlib.metadata import entry_points
-
-    specs: dict[str, Callable[[], FmuSpec]] = {"quad": quad_spec}
-    for point in entry_points(group=SPEC_ENTRY_POINTS):
-        specs.setdefault(point.name, lambda point=point: point.load()())
-    return specs
-
-
-def spec_named(model_identifier: str) -> FmuSpec:
-    """The spec of an FMU by its model identifier (KeyError naming what is known)."""
-    specs = fmu_specs()
-    if model_identifier not in specs:
-        raise KeyError(f"no FMU named {model_identifier!r} is installed (known: {', '.join(sorted(specs))})")
-    return specs[model_identifier]()

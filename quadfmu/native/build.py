@@ -20,7 +20,6 @@ import sys
 import tempfile
 import uuid
 import zipfile
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -159,18 +158,6 @@ def native_tag() -> str:
     """The build tag the working tree's sources would give (to tell a stale FMU)."""
     with tempfile.TemporaryDirectory(prefix="quadfmu_native_") as tmp:
         return write_sources(Path(tmp))
-
-
-def ensure_native(path: Path | str, announce: Callable[[str], None] | None = None) -> Path:
-    """`path`, built first when it is missing or was built from other sources."""
-    from ..fmu.build import fmu_version
-
-    path = Path(path)
-    if path.is_file() and fmu_version(path) == native_tag():
-        return path
-    if announce is not None:
-        announce(f"building {path} ({'missing' if not path.is_file() else 'the sources changed since'})")
-    return build_native(path)
 
 
 if __name__ == "__main__":

@@ -26,10 +26,10 @@ class RunOutcome:
 
 
 def default_fmu(announce=print) -> Path:
-    """quad.fmu from the user cache (quadfmu.fmu.cache), built on first use of this version."""
-    from ..fmu.cache import cached_fmu
+    """quad.fmu from the user cache (quadfmu.registry), built on first use of this version."""
+    from ..registry import QUAD, cached_fmu
 
-    return cached_fmu("quad", announce)
+    return cached_fmu(QUAD, announce)
 
 
 def run_scenario(scenario: Scenario | str | Path, fmu: str | Path | None = None, overrides: dict | None = None,

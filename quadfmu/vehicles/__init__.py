@@ -23,8 +23,3 @@ def preset(name: str) -> dict:
         raise KeyError(f"no vehicle preset {name!r} (known: {', '.join(preset_names())})")
     data = tomllib.loads(resources.files(__package__).joinpath(f"{name}.toml").read_text())
     return dict(data["parameters"])
-
-
-def preset_description(name: str) -> str:
-    data = tomllib.loads(resources.files(__package__).joinpath(f"{name}.toml").read_text())
-    return data.get("description", name)
