@@ -18,6 +18,9 @@ from pathlib import Path
 USAGE_ERROR = 2
 
 
+NATIVE_HELP = "run quad_native.fmu (the model compiled to C) from the user cache; built on first use (needs cc)"
+
+
 class UsageError(Exception):
     """Bad command-line input: printed as one line, exit code 2."""
 
@@ -29,6 +32,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--output", help="result CSV (fmpy's format: time and every output)")
     run.add_argument("--plot", help="figure PNG: rotor traces in 3D beside attitude, rates and position")
     run.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache, built on first use)")
+    run.add_argument("--native", action="store_true", help=NATIVE_HELP)
     run.add_argument("--write-reference", metavar="PATH",
                      help="store the result as a regression reference, e.g. scenarios/references/NAME_ref.csv")
     run.set_defaults(func=_run)
@@ -37,6 +41,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     figures.add_argument("scenarios", nargs="*", help="names or paths (default: every shipped scenario)")
     figures.add_argument("--dir", default=".", help="folder for NAME.png (default: the current directory)")
     figures.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache)")
+    figures.add_argument("--native", action="store_true", help=NATIVE_HELP)
     figures.set_defaults(func=_figures)
 
     export = sub.add_parser("export", help="write a scenario's fmpy input CSV and print its `fmpy simulate` command")
@@ -44,7 +49,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--dir", default=".", help="folder for NAME_in.csv (default: the current directory)")
     export.set_defaults(func=_export)
 
-    lister = sub.add_parser("list", help="list the shipped scenarios")
+    lister = sub.add_parser("list", help="list the shipped scenarios, by group, one line each")
     lister.set_defaults(func=_list)
 
     sweep = sub.add_parser("sweep", help="run a scenario many times with varied parameters/inputs on Dask")
@@ -67,6 +72,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     sweep.add_argument("--output", required=True, help="results file: .parquet or .csv, one row per run")
     sweep.add_argument("--plot", help="summary PNG (default: next to --output, NAME.png)")
     sweep.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache)")
+    sweep.add_argument("--native", action="store_true", help=NATIVE_HELP)
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_sweep)
 
@@ -88,6 +94,16 @@ def guarded(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Nam
 
 
 def _fmu(args: argparse.Namespace) -> Path | None:
+    """The FMU the user asked for (--fmu, checked, or --native), None for the default quad.fmu."""
+    if getattr(args, "native", False):
+        if args.fmu is not None:
+            raise UsageError(f"--native and --fmu {args.fmu!r}: give one of them")
+        from ..registry import QUAD_NATIVE, cached_fmu
+
+        try:
+            return cached_fmu(QUAD_NATIVE, print)
+        except RuntimeError as error:  # no C compiler, or the C did not compile
+            raise UsageError(f"--native: {error}") from None
     if args.fmu is None:
         return None
     import zipfile
@@ -221,11 +237,12 @@ def _display(path: Path) -> str:
 
 @guarded
 def _list(args) -> int:
-    from .spec import load_scenario, scenario_names
+    from .spec import SCENARIO_GROUPS, load_scenario, shipped_scenarios
 
-    for name in scenario_names():
-        s = load_scenario(name)
-        print(f"{name:18s} {s.description}")
+    for group, names in shipped_scenarios().items():
+        print(f"# {SCENARIO_GROUPS[group]}")
+        for name in names:
+            print(f"{name:18s} {load_scenario(name).description}")
     return 0
 
 
@@ -272,11 +289,12 @@ def _sweep(args) -> int:
     result = run_sweep(scenario, runs, engine=args.engine, fmu=fmu, scheduler=args.scheduler,
                        workers=args.workers, progress=not args.no_progress, chunk=args.chunk, timeout=args.timeout)
     write_rows(result, output)
-    plot_sweep(result.rows, result.varied, plot, title=f"{scenario.name} sweep ({args.engine} engine)")
     passed = sum(1 for r in result.rows if r["status"] == "ok" and r["passed"])
     print(f"{len(result.rows)} runs on {result.workers} worker(s) in {result.wall_time:.1f} s "
           f"({result.runs_per_second:.1f} runs/s): {passed} passed the check, {result.n_failed} failed")
     for row in [r for r in result.rows if r["status"] != "ok"][:5]:
         print(f"  run {row['run']} failed: {row['error']}")
-    print(f"wrote {output} and {plot}")
+    print(f"wrote {output}")  # before the figure: whatever happens to it, the results and summary are out
+    plot_sweep(result.rows, result.varied, plot, title=f"{scenario.name} sweep ({args.engine} engine)")
+    print(f"wrote {plot}")
     return 0

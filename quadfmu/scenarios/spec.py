@@ -188,7 +188,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
         candidate = folder / f"{name_or_path}.toml"
         if candidate.is_file():
             return candidate
-    known = scenario_names()
+    known = [name for names in shipped_scenarios().values() for name in names]
     hint = difflib.get_close_matches(str(name_or_path), known, n=1)
     raise ScenarioError(name_or_path, "", "no scenario of this name"
                         + (f"; did you mean '{hint[0]}'?" if hint else "")
@@ -196,8 +196,18 @@ def scenario_path(name_or_path: str | Path) -> Path:
 
 
 def scenario_names() -> list[str]:
-    """Names of the scenarios shipped in scenarios/."""
+    """Names of the paper's experiments, the scenarios at the top of scenarios/."""
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+# The shipped scenarios by folder of scenarios/ ("" = its top): what each group is.
+SCENARIO_GROUPS = {"": "the paper's experiments", "air": "wind, turbulence, drag and ground effect"}
+
+
+def shipped_scenarios() -> dict[str, list[str]]:
+    """Every shipped scenario's name (as `quadfmu run` takes it: air/dash), by group of SCENARIO_GROUPS."""
+    return {group: sorted(f"{group}/{p.stem}" if group else p.stem for p in (SCENARIO_DIR / group).glob("*.toml"))
+            for group in SCENARIO_GROUPS}
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -209,7 +219,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(path, "", f"invalid TOML: {error}") from None
     except (OSError, UnicodeDecodeError) as error:
         raise ScenarioError(path, "", f"cannot read: {error}") from None
-    return parse_scenario(data, path)
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ScenarioError(path, "", "arrays or tables nested too deeply to read") from None
+    try:
+        return parse_scenario(data, path)
+    except RecursionError:
+        raise ScenarioError(path, "", "arrays or tables nested too deeply") from None
 
 
 def parse_scenario(data: dict, source: str | Path = "<scenario>") -> Scenario:

@@ -14,6 +14,7 @@ from quadfmu.scenarios import RunError, load_scenario, run_scenario, scenario_na
 from quadfmu.scenarios.plots import plot_scenario
 from quadfmu.scenarios.references import REFERENCE_VARIABLES, compare, read_reference, reference_path
 
+SHIPPED = Path(__file__).resolve().parents[2] / "scenarios"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 NAMES = scenario_names()
 
@@ -116,3 +117,20 @@ def test_a_failing_run_raises_with_the_fmus_reason(quad_fmu):
         run_scenario("hover", fmu=quad_fmu, overrides={"m": -1.0})
     # the process's FMU instance is still usable afterwards (reset, not rebuilt)
     assert run_scenario("hover", fmu=quad_fmu).check.passed
+
+
+def test_quadfmu_list_shows_every_shipped_scenario_grouped_one_line_each(capsys):
+    shipped = sorted(p.relative_to(SHIPPED).with_suffix("").as_posix() for p in SHIPPED.rglob("*.toml")
+                     if p.parent.name in ("scenarios", "air"))
+    assert len(shipped) == 9
+    assert main(["list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    headers = [line for line in lines if line.startswith("# ")]
+    listed = [line.split()[0] for line in lines if not line.startswith("# ")]
+    assert sorted(listed) == shipped and len(listed) == len(set(listed))
+    assert headers == ["# the paper's experiments", "# wind, turbulence, drag and ground effect"]
+    assert lines.index(headers[1]) == 1 + len(NAMES)  # the paper's six first, then the air ones under their header
+    for line in lines:
+        if not line.startswith("# "):
+            name, description = line.split(maxsplit=1)
+            assert description == load_scenario(name).description
