@@ -23,6 +23,8 @@ from pathlib import Path
 
 from fmpy import extract
 
+from quadfmu.core.codes import Formulation
+
 from .autopilot.core import Autopilot, AutopilotConfig
 from .autopilot.station import RECEIVE_BUDGET, Station
 from .clock import Pacer
@@ -57,9 +59,9 @@ class BridgeOptions:
     initial_yaw: float = 0.0  # rad, NED (0 = facing north)
     rates: dict | None = None  # telemetry rates in Hz (None: telemetry.DEFAULT_RATES)
     parameters: dict = field(default_factory=dict)  # FMU start values
-    # quad.fmu's formulation: 2 (quaternion) flies any attitude; 1 (the paper's Euler-Lagrange)
-    # fails at 90 deg of pitch (a flip, a tumble after a collision). `parameters` may override it.
-    formulation: int = 2
+    # The quaternion formulation flies any attitude; the paper's Euler-Lagrange fails at 90 deg
+    # of pitch (a flip, a tumble after a collision). `parameters` may override it.
+    formulation: Formulation = Formulation.QUATERNION
 
     def links_for(self, instance: int) -> list[tuple[Endpoint, int | None]]:
         """The endpoints (and preferred local ports) of instance `instance` (0-based, absolute)."""
@@ -76,7 +78,7 @@ def vehicle_uid(sysid: int, instance: int, size: int = 8) -> bytes:
     return hashlib.blake2b(f"quadfmu-mavbridge/{instance}/{sysid}".encode(), digest_size=size).digest()
 
 
-class Vehicle:
+class BridgeVehicle:
     """One simulated quadrotor on its own links: an FMU host and a MAVLink station."""
 
     def __init__(self, instance: int, sysid: int, fmu_path, options: BridgeOptions, unzip_dir: str | None,
@@ -150,14 +152,14 @@ class Bridge:
         self.fmu_path = Path(options.fmu) if options.fmu else default_fmu_path()
         self._unzip = extract(str(self.fmu_path))
         self.tlog: Tlog | None = None
-        self.vehicles: list[Vehicle] = []
+        self.vehicles: list[BridgeVehicle] = []
         self._stop = threading.Event()
         self.running = threading.Event()
         try:
             self.tlog = Tlog(options.tlog) if options.tlog else None
             for j in range(options.instances):
                 instance = options.first_instance + j
-                self.vehicles.append(Vehicle(instance, options.sysid + j, self.fmu_path, options, self._unzip,
+                self.vehicles.append(BridgeVehicle(instance, options.sysid + j, self.fmu_path, options, self._unzip,
                                              self.tlog))
         except BaseException:
             self.close()

@@ -22,7 +22,10 @@ import math
 import sys
 from pathlib import Path
 
-from .air import air_start_values, parse_turbulence, parse_wind  # air (issue 13)
+from quadfmu.core.codes import Formulation
+from quadfmu.core.sensors import HOME_ALT_RANGE, HOME_ALT_REASON
+
+from .air import air_start_values, parse_turbulence, parse_wind
 from .geo import PX4_SITL_HOME, Home
 from .wire.codec import parse_signing_key
 from .wire.link import parse_endpoint
@@ -80,6 +83,8 @@ def _home(text: str) -> Home:
         raise argparse.ArgumentTypeError(f"home latitude {parts[0]!r} must be in [-90, 90]")
     if not -180 <= lon <= 180:
         raise argparse.ArgumentTypeError(f"home longitude {parts[1]!r} must be in [-180, 180]")
+    if not HOME_ALT_RANGE[0] <= alt <= HOME_ALT_RANGE[1]:  # the barometer's atmosphere ends there
+        raise argparse.ArgumentTypeError(f"home altitude {parts[2]!r} {HOME_ALT_REASON}")
     return Home(lat, lon, alt)
 
 
@@ -128,6 +133,20 @@ def _existing(text: str) -> Path:
     return p
 
 
+def _param_file(text: str) -> Path:
+    """An autopilot parameter file, read now: a file that is not NAME VALUE text is refused by name."""
+    from .plant.launch import read_param_file
+
+    p = _existing(text)
+    try:
+        read_param_file(p)
+    except UnicodeDecodeError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a text file of NAME VALUE lines") from None
+    except (OSError, ValueError) as error:
+        raise argparse.ArgumentTypeError(f"{text!r}: {error}") from None
+    return p
+
+
 def _rate(text: str) -> float:
     v = _number(text, "rate")
     if not 50.0 <= v <= 10000.0:
@@ -157,7 +176,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="MAVLink 2 signing key, 64 hex digits: sign everything, accept only signed packets")
     p.add_argument("--duration", type=_duration, help="stop after this much simulation time (s)")
     p.add_argument("--stats-json", type=Path, help="write run statistics (real-time factor, jitter, CPU) here at exit")
-    p.add_argument("--formulation", type=int, choices=(1, 2), default=2,
+    p.add_argument("--formulation", type=int, choices=[f.value for f in Formulation], default=Formulation.QUATERNION,
                    help="quad.fmu dynamics: 2 = quaternion (default; any attitude), 1 = the paper's Euler-Lagrange "
                         "(fails at 90 deg of pitch)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
@@ -178,7 +197,7 @@ def make_parser() -> argparse.ArgumentParser:
     plant.add_argument("--seed", type=_int_in(0, 2**31 - 1, "seed"), default=0, help="sensor-noise seed")
     plant.add_argument("--launch", type=_existing, metavar="PATH",
                        help="also start the autopilot: PX4's SITL folder (bin/px4, etc/) or the arducopter binary")
-    plant.add_argument("--autopilot-params", type=_existing, metavar="FILE",
+    plant.add_argument("--autopilot-params", type=_param_file, metavar="FILE",
                        help="with --launch: parameters for the autopilot (PX4: NAME VALUE lines; ArduPilot: a .parm "
                             "file added to its defaults); default for PX4 with the paper's quad: the shipped "
                             "px4_paper.params")
@@ -194,6 +213,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 _BUILTIN_ONLY = ("out", "signing_key", "tlog", "sysid")
 _PLANT_ONLY = ("vehicle", "frame", "rate", "launch", "autopilot_params", "workdir")
+_LAUNCH_ONLY = ("autopilot_params", "workdir")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -204,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
         if used:
             parser.error(f"--{used[0].replace('_', '-')} is for the built-in autopilot; with --autopilot "
                          f"{args.autopilot} ground stations talk to the autopilot")
+        launch_only = [n for n in _LAUNCH_ONLY if getattr(args, n) is not None]
+        if launch_only and args.launch is None:
+            parser.error(f"--{launch_only[0].replace('_', '-')} {getattr(args, launch_only[0])} needs --launch "
+                         "(the autopilot reads it when mavbridge starts it)")
         logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="mavbridge: %(message)s",
                             stream=sys.stderr)
         from .plant.run import run_plant
@@ -224,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     options = BridgeOptions(fmu=args.fmu, outs=args.out, sysid=args.sysid, instances=args.instances,
                             first_instance=args.first_instance, speed=args.speed, step=args.step,
                             home=args.home or PX4_SITL_HOME, tlog=args.tlog, signing_key=args.signing_key,
-                            duration=args.duration, formulation=args.formulation,
+                            duration=args.duration, formulation=Formulation(args.formulation),
                             parameters=air_start_values(args.wind, args.turbulence))  # air (issue 13)
     try:
         bridge = Bridge(options)

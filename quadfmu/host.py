@@ -1,6 +1,6 @@
 """Hosting FMUs in this process through fmpy: the one FMI logger, instances, and scenario runs.
 
-Used by quadfmu's scenario runner and sweeps (FmuHost below) and by mavbridge (mavbridge/hosting.py
+Used by quadfmu's scenario runner and sweeps (ScenarioHost below) and by mavbridge (mavbridge/hosting.py
 steps its instances through instantiate() and free_instance() and reads their messages here).
 
 pythonfmu slaves run in the host's interpreter and import their code through sys.path and
@@ -121,7 +121,7 @@ class _ProcessLogger:
 
 
 _LOGGER: _ProcessLogger | None = None
-_HOSTS: dict[str, FmuHost] = {}
+_HOSTS: dict[str, ScenarioHost] = {}
 _LOCK = threading.Lock()
 _RUN_LOCK = threading.Lock()  # one simulation at a time per process: the logger is process-wide
 
@@ -160,17 +160,17 @@ def fmu_digest(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
-def host_for(path: str | Path) -> FmuHost:
+def host_for(path: str | Path) -> ScenarioHost:
     """This process's host of the FMU at `path` (keyed by content: a rebuilt file gets a new one)."""
     digest = fmu_digest(path)
     with _LOCK:
         host = _HOSTS.get(digest)
         if host is None:
-            host = _HOSTS[digest] = FmuHost(path, digest)
+            host = _HOSTS[digest] = ScenarioHost(path, digest)
         return host
 
 
-def host_for_bytes(data: bytes, digest: str) -> FmuHost:
+def host_for_bytes(data: bytes, digest: str) -> ScenarioHost:
     """As host_for, for an FMU shipped as bytes (to a Dask worker that may not see the client's files)."""
     import tempfile
 
@@ -181,7 +181,7 @@ def host_for_bytes(data: bytes, digest: str) -> FmuHost:
             atexit.register(shutil.rmtree, folder, True)
             path = folder / f"quad-{digest}.fmu"
             path.write_bytes(data)
-            host = _HOSTS[digest] = FmuHost(path, digest)
+            host = _HOSTS[digest] = ScenarioHost(path, digest)
         return host
 
 
@@ -199,7 +199,7 @@ def error_reason(messages: tuple[LogMessage, ...]) -> str:
     return errors[0] if errors else ""
 
 
-class FmuHost:
+class ScenarioHost:
     """One extracted FMU and one FMU2Slave instance, reset (fmi2Reset) between runs."""
 
     INSTANCE = "quad"

@@ -62,7 +62,7 @@ class AutopilotConfig:
     uid: int = 0  # AUTOPILOT_VERSION.uid, unique per vehicle
     uid2: bytes = bytes(18)
     rates: dict | None = None  # message name -> Hz (telemetry.DEFAULT_RATES)
-    initial_mode: modes.Mode = modes.POSITION
+    initial_mode: modes.FlightMode = modes.POSITION
 
 
 @dataclass
@@ -253,7 +253,7 @@ class Autopilot:
         self._set_armed(False)
         return Outcome(ACCEPTED)
 
-    def set_mode(self, mode: modes.Mode) -> Outcome:
+    def set_mode(self, mode: modes.FlightMode) -> Outcome:
         if mode is modes.TAKEOFF:
             return self.takeoff(None, None)
         if mode is modes.LAND:
@@ -371,7 +371,7 @@ class Autopilot:
             self.notify(M.MAV_SEVERITY_INFO, "Armed" if armed else "Disarmed")
             self._announce()
 
-    def _switch(self, mode: modes.Mode, failsafe: bool = False, **kwargs) -> None:
+    def _switch(self, mode: modes.FlightMode, failsafe: bool = False, **kwargs) -> None:
         self.guidance.enter(mode, self.state or ZERO_STATE, **kwargs)
         changed = mode is not self.mode
         self.mode = mode

@@ -27,8 +27,8 @@ class LinkWatch:
         return last is not None and now - last <= timeout
 
 
-def check(mode: modes.Mode, flying: bool, watch: LinkWatch, now: float, offboard_timeout: float,
-          gcs_timeout: float, sticks_timeout: float) -> tuple[modes.Mode, str] | None:
+def check(mode: modes.FlightMode, flying: bool, watch: LinkWatch, now: float, offboard_timeout: float,
+          gcs_timeout: float, sticks_timeout: float) -> tuple[modes.FlightMode, str] | None:
     """The failsafe mode to switch to and why, or None."""
     if flying and mode is not modes.LAND and watch.gcs is not None and now - watch.gcs > gcs_timeout:
         return modes.LAND, f"GCS lost {gcs_timeout:g} s -> LAND"

@@ -92,7 +92,7 @@ class Guidance:
         self.target: Target | None = None  # the position setpoint in use (telemetry), if any
 
     # --- mode entry ---------------------------------------------------------------------------
-    def enter(self, mode: modes.Mode, state: dict, *, altitude: float | None = None, yaw: float | None = None,
+    def enter(self, mode: modes.FlightMode, state: dict, *, altitude: float | None = None, yaw: float | None = None,
               hold: Target | None = None) -> None:
         """Initialise the setpoints of a mode from the current state."""
         if mode is modes.POSITION:
@@ -114,7 +114,7 @@ class Guidance:
         self.offboard_ref = Target.at(state)
 
     # --- per step -----------------------------------------------------------------------------
-    def inputs(self, mode: modes.Mode, armed: bool, state: dict, now: float, dt: float, sticks: Sticks | None,
+    def inputs(self, mode: modes.FlightMode, armed: bool, state: dict, now: float, dt: float, sticks: Sticks | None,
                setpoint, lim: Limits) -> tuple[dict, set]:
         """quad.fmu inputs for the next step and the events that happened (takeoff_done, landed)."""
         events: set = set()

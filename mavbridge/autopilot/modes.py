@@ -22,7 +22,7 @@ def px4_custom_mode(main: int, sub: int = 0) -> int:
     return (main << 16) | (sub << 24)
 
 
-class Mode(NamedTuple):
+class FlightMode(NamedTuple):
     name: str
     custom_mode: int
     standard_mode: int
@@ -35,18 +35,18 @@ _STAB = M.MAV_MODE_FLAG_STABILIZE_ENABLED
 _GUIDED = M.MAV_MODE_FLAG_GUIDED_ENABLED
 _AUTO = M.MAV_MODE_FLAG_AUTO_ENABLED
 
-STABILIZED = Mode("STABILIZED", px4_custom_mode(PX4_STABILIZED), M.MAV_STANDARD_MODE_NON_STANDARD,
+STABILIZED = FlightMode("STABILIZED", px4_custom_mode(PX4_STABILIZED), M.MAV_STANDARD_MODE_NON_STANDARD,
                   _MANUAL | _STAB, 0)
-POSITION = Mode("POSITION", px4_custom_mode(PX4_POSCTL), M.MAV_STANDARD_MODE_POSITION_HOLD,
+POSITION = FlightMode("POSITION", px4_custom_mode(PX4_POSCTL), M.MAV_STANDARD_MODE_POSITION_HOLD,
                 _MANUAL | _STAB | _GUIDED, 0)
-OFFBOARD = Mode("OFFBOARD", px4_custom_mode(PX4_OFFBOARD), M.MAV_STANDARD_MODE_NON_STANDARD,
+OFFBOARD = FlightMode("OFFBOARD", px4_custom_mode(PX4_OFFBOARD), M.MAV_STANDARD_MODE_NON_STANDARD,
                 _AUTO | _STAB | _GUIDED, M.MAV_MODE_PROPERTY_ADVANCED)
-TAKEOFF = Mode("TAKEOFF", px4_custom_mode(PX4_AUTO, PX4_AUTO_TAKEOFF), M.MAV_STANDARD_MODE_TAKEOFF,
+TAKEOFF = FlightMode("TAKEOFF", px4_custom_mode(PX4_AUTO, PX4_AUTO_TAKEOFF), M.MAV_STANDARD_MODE_TAKEOFF,
                _AUTO | _STAB | _GUIDED, 0)
-LAND = Mode("LAND", px4_custom_mode(PX4_AUTO, PX4_AUTO_LAND), M.MAV_STANDARD_MODE_LAND,
+LAND = FlightMode("LAND", px4_custom_mode(PX4_AUTO, PX4_AUTO_LAND), M.MAV_STANDARD_MODE_LAND,
             _AUTO | _STAB | _GUIDED, 0)
 
-MODES: tuple[Mode, ...] = (STABILIZED, POSITION, OFFBOARD, TAKEOFF, LAND)
+MODES: tuple[FlightMode, ...] = (STABILIZED, POSITION, OFFBOARD, TAKEOFF, LAND)
 BY_NAME = {m.name: m for m in MODES}
 BY_CUSTOM_MODE = {m.custom_mode: m for m in MODES}
 # PX4's AUTO_LOITER ("Hold", MAVSDK action.hold()) is our POSITION hold.
@@ -54,17 +54,17 @@ BY_CUSTOM_MODE.setdefault(px4_custom_mode(PX4_AUTO, PX4_AUTO_LOITER), POSITION)
 BY_STANDARD_MODE = {m.standard_mode: m for m in MODES if m.standard_mode != M.MAV_STANDARD_MODE_NON_STANDARD}
 
 
-def from_custom_mode(custom_mode: int) -> Mode | None:
+def from_custom_mode(custom_mode: int) -> FlightMode | None:
     return BY_CUSTOM_MODE.get(int(custom_mode))
 
 
-def from_standard_mode(standard_mode: float) -> Mode | None:
+def from_standard_mode(standard_mode: float) -> FlightMode | None:
     if not math.isfinite(standard_mode) or standard_mode != int(standard_mode):
         return None
     return BY_STANDARD_MODE.get(int(standard_mode))
 
 
-def from_do_set_mode(param1: float, param2: float, param3: float) -> Mode | None:
+def from_do_set_mode(param1: float, param2: float, param3: float) -> FlightMode | None:
     """The mode MAV_CMD_DO_SET_MODE asks for, or None.
 
     param1 must carry MAV_MODE_FLAG_CUSTOM_MODE_ENABLED. param2 is either a mode's custom_mode
@@ -85,7 +85,7 @@ def from_do_set_mode(param1: float, param2: float, param3: float) -> Mode | None
     return None
 
 
-def base_mode(mode: Mode, armed: bool) -> int:
+def base_mode(mode: FlightMode, armed: bool) -> int:
     """HEARTBEAT.base_mode for a mode and arming state."""
     flags = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mode.base_flags
     return flags | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)

@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from quadfmu.core.codes import Mode
 from quadfmu.core.frames import euler_from_quaternion, euler_ned_to_enu, ned_to_enu
 
 from ..contract import FMU_INPUTS
 from ..wire.dialect import mavlink as M
 
 # --- quad.fmu inputs -----------------------------------------------------------------------
-FMU_MODE_ROTORS, FMU_MODE_ATTITUDE, FMU_MODE_POSITION = 0, 1, 2
 # thrust_ref = 0 tells the FMU to hold the weight, so "no thrust" is this small positive force.
 MIN_THRUST = 1e-6  # N
 
@@ -51,7 +51,7 @@ def _finite(name: str, *values: float) -> None:
             raise SetpointError(f"{name} is not finite ({v!r})")
 
 
-def fmu_inputs(mode: int, **values: float) -> dict:
+def fmu_inputs(mode: Mode, **values: float) -> dict:
     """A complete quad.fmu input dict: everything not given is 0."""
     inputs = dict.fromkeys(FMU_INPUTS, 0.0)
     inputs["mode"] = int(mode)
@@ -63,21 +63,21 @@ def fmu_inputs(mode: int, **values: float) -> dict:
 
 
 def rotors_stopped() -> dict:
-    return fmu_inputs(FMU_MODE_ROTORS)
+    return fmu_inputs(Mode.ROTOR_SPEEDS)
 
 
 def rotor_inputs(omegas) -> dict:
-    return fmu_inputs(FMU_MODE_ROTORS, **{f"omega{i}": w for i, w in enumerate(omegas, start=1)})
+    return fmu_inputs(Mode.ROTOR_SPEEDS, **{f"omega{i}": w for i, w in enumerate(omegas, start=1)})
 
 
 def attitude_inputs(phi: float, theta: float, psi: float, thrust_ref: float) -> dict:
     """Mode 1: ZYX Euler setpoints (ENU/FLU) and collective thrust in N (0 = hold the weight)."""
-    return fmu_inputs(FMU_MODE_ATTITUDE, phi_ref=phi, theta_ref=theta, psi_ref=psi, thrust_ref=thrust_ref)
+    return fmu_inputs(Mode.ATTITUDE, phi_ref=phi, theta_ref=theta, psi_ref=psi, thrust_ref=thrust_ref)
 
 
 def position_inputs(x: float, y: float, z: float, psi: float) -> dict:
     """Mode 2: position (ENU) and yaw setpoints."""
-    return fmu_inputs(FMU_MODE_POSITION, x_ref=x, y_ref=y, z_ref=z, psi_ref=psi)
+    return fmu_inputs(Mode.POSITION, x_ref=x, y_ref=y, z_ref=z, psi_ref=psi)
 
 
 def thrust_newton(fraction: float | None, max_thrust: float) -> float:

@@ -1,6 +1,6 @@
 """One vehicle's MAVLink side: its links, parsers, encoder and autopilot; no FMU and no clock.
 
-The bridge (bridge.Vehicle, which adds an FMU host) and the gateway FMU (gateway/slave.py, whose
+The bridge (bridge.BridgeVehicle, which adds an FMU host) and the gateway FMU (gateway/slave.py, whose
 FMU is elsewhere in the co-simulation) both move messages through this one piece.
 """
 

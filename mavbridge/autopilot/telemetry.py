@@ -61,8 +61,8 @@ class Context:
     time: float = 0.0  # simulation time (s)
     home: Home = PX4_SITL_HOME
     armed: bool = False
-    mode: modes.Mode = modes.POSITION
-    intended_mode: modes.Mode = modes.POSITION
+    mode: modes.FlightMode = modes.POSITION
+    intended_mode: modes.FlightMode = modes.POSITION
     landed_state: int = M.MAV_LANDED_STATE_ON_GROUND
     system_status: int = M.MAV_STATE_STANDBY
     healthy: bool = True  # FMU state valid

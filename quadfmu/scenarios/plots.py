@@ -16,6 +16,7 @@ from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
+from ..core.codes import Mode
 from .checks import CheckResult
 from .spec import Scenario
 
@@ -66,7 +67,7 @@ def scenario_figure(result, scenario: Scenario, check: CheckResult | None = None
     bar.set_label("time (s)")
 
     start = scenario.parameter("control_start_time")
-    mode = int(scenario.input_at("mode", np.array([t[-1]]))[0])
+    mode = Mode(int(scenario.input_at("mode", np.array([t[-1]]))[0]))
     panels = (
         ("Euler angles (rad)", (("phi", "φ (roll)"), ("theta", "θ (pitch)"), ("psi", "ψ (yaw)"))),
         ("Euler-angle rates (rad/s)", (("dphi", "φ'"), ("dtheta", "θ'"), ("dpsi", "ψ'"))),
@@ -77,10 +78,10 @@ def scenario_figure(result, scenario: Scenario, check: CheckResult | None = None
         ax = fig.add_subplot(grid[row, 1])
         for (name, label), colour in zip(signals, colours):
             ax.plot(t, np.asarray(result[name], dtype=float), color=colour, linewidth=1.3, label=label)
-        if row == 2 and mode == 2:
+        if row == 2 and mode == Mode.POSITION:
             for a, colour in zip("xyz", colours):
                 ax.plot(t, scenario.input_at(f"{a}_ref", t), color=colour, linewidth=0.9, linestyle="--")
-        if mode != 0 and 0.0 < start < t[-1]:
+        if mode != Mode.ROTOR_SPEEDS and 0.0 < start < t[-1]:
             ax.axvline(start, color="0.4", linestyle=":", linewidth=1.0)
             ax.annotate("controller on", (start, 1.0), xycoords=("data", "axes fraction"), fontsize=8,
                         xytext=(3, -10), textcoords="offset points", color="0.3")
@@ -133,12 +134,13 @@ def sweep_figure(rows: list[dict], varied: list[str], title: str = "") -> Figure
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
     for j, name in enumerate(varied or ["run"]):
+        scale = _axis_scale([r[name] for r in rows])
         for i, (metric, label) in enumerate(SUMMARY_METRICS):
             ax = axes[i][j]
             for passed, colour, text in ((True, "#2da44e", "check passed"), (False, "#fb8f44", "check failed")):
                 sel = [r for r in ok if bool(r["passed"]) == passed]
                 y = np.array([_number_or_nan(r[metric]) for r in sel])
-                x = np.array([r[name] for r in sel], dtype=float)
+                x = np.array([r[name] for r in sel], dtype=float) / scale
                 if len(sel):
                     ax.scatter(x, y, s=14, color=colour, label=text, alpha=0.85)
                     never = ~np.isfinite(y)
@@ -146,9 +148,10 @@ def sweep_figure(rows: list[dict], varied: list[str], title: str = "") -> Figure
                         ax.scatter(x[never], np.ones(never.sum()), s=14, marker="^", color=colour,
                                    transform=ax.get_xaxis_transform(), clip_on=False)
             if failed:
-                ax.scatter([r[name] for r in failed], np.zeros(len(failed)), marker="x", s=30, color="#cf222e",
+                ax.scatter(np.array([r[name] for r in failed], dtype=float) / scale, np.zeros(len(failed)),
+                           marker="x", s=30, color="#cf222e",
                            transform=ax.get_xaxis_transform(), clip_on=False, label="run failed")
-            xs = np.array([r[name] for r in rows], dtype=float)
+            xs = np.array([r[name] for r in rows], dtype=float) / scale
             if len(xs):
                 lo, hi = float(np.nanmin(xs)), float(np.nanmax(xs))
                 pad = 0.05 * (hi - lo) if hi > lo else max(abs(lo) * 0.05, 0.5)
@@ -156,7 +159,7 @@ def sweep_figure(rows: list[dict], varied: list[str], title: str = "") -> Figure
             if j == 0:
                 ax.set_ylabel(label, fontsize=9)
             if i == len(SUMMARY_METRICS) - 1:
-                ax.set_xlabel(name)
+                ax.set_xlabel(name if scale == 1.0 else f"{name} (x {scale:.0e})")
             ax.grid(alpha=0.3)
     handles, labels = axes[0][0].get_legend_handles_labels()
     if handles:
@@ -167,6 +170,14 @@ def sweep_figure(rows: list[dict], varied: list[str], title: str = "") -> Figure
                  f"{len(failed)} failed)", fontsize=11, y=0.985)
     fig.subplots_adjust(left=0.09, right=0.98, top=0.9, bottom=0.08, hspace=0.3, wspace=0.25)
     return fig
+
+
+def _axis_scale(values: list) -> float:
+    """1, or the power of ten that brings huge values (a sweep up to 1e308) to a range matplotlib
+    can put ticks on (its tick arithmetic overflows near the largest floats)."""
+    finite = [abs(float(v)) for v in values if math.isfinite(float(v))]
+    biggest = max(finite, default=0.0)
+    return 1.0 if biggest < 1e100 else 10.0 ** math.floor(math.log10(biggest))
 
 
 def _number_or_nan(v: object) -> float:

@@ -108,8 +108,9 @@ def _killed(timeout: float) -> str:
 
 
 def killable(compute: Callable[[], object], limit: float) -> object:
-    """compute() in a forked child process, its value returned; TimeoutError when the child has
-    not answered within `limit` s (it is killed), ChildProcessError when it died or failed.
+    """compute() in a forked child process, its value returned or its exception raised here;
+    TimeoutError when the child has not answered within `limit` s (it is killed),
+    ChildProcessError when it died before answering.
 
     os.fork, not multiprocessing: Dask's worker processes are daemonic, and multiprocessing
     refuses children of daemonic processes. The child only computes, pickles and exits.
@@ -121,11 +122,18 @@ def killable(compute: Callable[[], object], limit: float) -> object:
 
     read_end, write_end = os.pipe()
     pid = os.fork()
-    if pid == 0:  # the child
+    if pid == 0:  # the child: answers (True, value) or (False, the exception), so no reason is lost
         status = 0
         try:
             os.close(read_end)
-            data = pickle.dumps(compute())
+            try:
+                answer = (True, compute())
+            except Exception as error:  # noqa: BLE001 - sent to the parent, which raises it
+                answer = (False, error)
+            try:
+                data = pickle.dumps(answer)
+            except Exception as error:  # noqa: BLE001 - an unpicklable value or exception: its words
+                data = pickle.dumps((False, RuntimeError(f"{type(error).__name__}: {error}")))
             with os.fdopen(write_end, "wb") as out:
                 out.write(data)
         except BaseException:  # noqa: BLE001 - the parent reports a child that says nothing
@@ -148,9 +156,12 @@ def killable(compute: Callable[[], object], limit: float) -> object:
         os.close(read_end)
         os.waitpid(pid, 0)
     try:
-        return pickle.loads(b"".join(chunks))
+        answered, value = pickle.loads(b"".join(chunks))
     except Exception:  # noqa: BLE001 - the child died before writing everything
         raise ChildProcessError("the run's process died before it answered") from None
+    if not answered:
+        raise value
+    return value
 
 
 # --- client side ---------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import development as M
 
 from mavbridge.autopilot import modes
-from mavbridge.bridge import BridgeOptions, Vehicle
+from mavbridge.bridge import BridgeOptions, BridgeVehicle
 from mavbridge.wire.codec import Decoder
 from quadfmu.core.frames import quaternion_from_euler
 
@@ -45,7 +45,7 @@ class Recorder:
 
 class Sim:
     def __init__(self, fmu):
-        self.v = Vehicle(0, 1, fmu, BridgeOptions(outs=[], step=STEP), None, None)
+        self.v = BridgeVehicle(0, 1, fmu, BridgeOptions(outs=[], step=STEP), None, None)
         self.rec = Recorder()
         self.v.station.links = [self.rec]
         self.gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)

@@ -11,7 +11,7 @@ from test_mavbridge_lockstep import STEP, Recorder, Sim
 
 from mavbridge.air import DRAG, air_start_values
 from mavbridge.autopilot import modes
-from mavbridge.bridge import BridgeOptions, Vehicle
+from mavbridge.bridge import BridgeOptions, BridgeVehicle
 from mavbridge.cli import main, make_parser
 
 NAN = math.nan
@@ -52,7 +52,7 @@ class WindSim(Sim):
     """test_mavbridge_lockstep's lockstep harness, with FMU start values."""
 
     def __init__(self, fmu, parameters: dict):
-        self.v = Vehicle(0, 1, fmu, BridgeOptions(outs=[], step=STEP, parameters=parameters), None, None)
+        self.v = BridgeVehicle(0, 1, fmu, BridgeOptions(outs=[], step=STEP, parameters=parameters), None, None)
         self.rec = Recorder()
         self.v.station.links = [self.rec]
         self.gcs = M.MAVLink(None, srcSystem=255, srcComponent=190)
