@@ -14,7 +14,7 @@ MAVBRIDGE_LAYERS = (
     ("mavbridge.contract", "mavbridge.geo", "mavbridge.air", "mavbridge.clock", "mavbridge.tap", "mavbridge.wire"),
     ("mavbridge.hosting",),
     ("mavbridge.autopilot", "mavbridge.plant"),
-    ("mavbridge.gateway", "mavbridge.bridge"),
+    ("mavbridge.gateway", "mavbridge.bridge", "mavbridge.campaign"),
     ("mavbridge.cli", "mavbridge.__main__"),
 )
 

@@ -81,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     fmu = None
     if args.scheduler is None:  # the local workers fly this one; remote ones choose their own
         fmu = choose_fmu(campaign.fmu, lambda text: print(f"mavbridge campaign: {text}", file=sys.stderr))
-        print(f"mavbridge campaign: FMU {fmu.name}", file=sys.stderr)
+        if campaign.fmu != "native":
+            print(f"mavbridge campaign: flying {fmu.name}", file=sys.stderr)
     print(f"mavbridge campaign: {len(runs)} runs of {campaign.autopilot} ({len(done)} already done) -> {out}",
           file=sys.stderr)
     try:

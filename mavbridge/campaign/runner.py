@@ -39,22 +39,19 @@ def _chosen(request: str) -> Path:
 
 
 def choose_fmu(request: str, announce=None) -> Path:
-    """quad_native.fmu when asked for ('native', the default) and a C compiler is here, else quad.fmu;
-    or the FMU file named."""
-    from quadfmu.fmu.cache import cached_fmu, cached_native
+    """'native' (the default): the FMU flight hosts fly by default (quadfmu.registry: quad_native.fmu
+    where it can be built here, else quad.fmu), said in one line to `announce`; 'python': quad.fmu;
+    else the FMU file named."""
+    from quadfmu.registry import QUAD, cached_fmu, default_vehicle_fmu
 
-    if request not in ("native", "python"):
-        return Path(request)
     if request == "native":
-        from quadfmu.native.build import NativeBuildError, compiler
-
-        try:
-            compiler()
-            return cached_native(announce)
-        except NativeBuildError as error:
-            if announce is not None:
-                announce(f"quad.fmu instead of quad_native.fmu: {error}")
-    return cached_fmu("quad", announce)
+        path, which = default_vehicle_fmu(announce)
+        if announce is not None:
+            announce(which)
+        return path
+    if request == "python":
+        return cached_fmu(QUAD, announce)
+    return Path(request)
 
 
 def _gone(pgid: int) -> bool:
