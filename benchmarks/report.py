@@ -1,6 +1,6 @@
 """Run the benchmark scripts and write their output, as printed, into benchmarks/results.md.
 
-    python benchmarks/report.py [core fmu sweep bridge]     (default: all four; several minutes)
+    python benchmarks/report.py [core fmu sweep bridge campaign]     (default: the first four; several minutes)
 
 The documentation's benchmarks page includes that file: its figures come from these scripts'
 own output in one run each, never typed by hand. The machine and the date head the file.
@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("core", "fmu", "sweep", "bridge")
+SCRIPTS = ("core", "fmu", "sweep", "bridge", "campaign")
+DEFAULT = ("core", "fmu", "sweep", "bridge")  # campaign needs the SITL binaries ($QUADFMU_SITL): asked for by name
 RESULTS = HERE / "results.md"
 
 
@@ -40,7 +41,7 @@ def main(names: list[str]) -> int:
         return 2
     old = RESULTS.read_text().split("\n## ")[1:] if RESULTS.exists() else []
     sections = {s.split("\n", 1)[0].split()[0]: "## " + s.rstrip() for s in old}
-    for name in names or SCRIPTS:
+    for name in names or DEFAULT:
         print(f"running benchmarks/{name}.py ...", file=sys.stderr)
         output, stamp, wall, load = run(name)
         sections[name] = (f"## {name}\n\n`python benchmarks/{name}.py`, started {stamp}, {wall:.0f} s, on "
