@@ -9,6 +9,7 @@ run has its autopilot killed. Each run is judged on the FMU's true state.
 from __future__ import annotations
 
 import base64
+import fcntl
 import json
 import os
 import re
@@ -104,6 +105,20 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _left_behind(autopilot: str, n: int) -> bool:
+    """Ports of instance n still taken though no run holds its number (a run of another campaign
+    on this machine may hold it by now: then it is that run's)."""
+    fd = os.open(instances.lock_folder() / f"{n}.lock", os.O_RDWR | os.O_CREAT, 0o600)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False
+        return not instances.instance_free(autopilot, n)
+    finally:
+        os.close(fd)
+
+
 def _rows(out: Path) -> list[dict]:
     return sorted(pq.read_table(out / "results.parquet").to_pylist(), key=lambda r: r["index"])
 
@@ -172,7 +187,7 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
         assert set(truth.column("run_id").to_pylist()) == {r["run_id"] for r in rows}
         assert pq.read_table(out / "estimates.parquet").num_rows > 100
         for n in {r["instance"] for r in rows}:
-            assert instances.instance_free("px4", n), f"instance {n}'s ports still taken"
+            assert not _left_behind("px4", n), f"instance {n}'s ports still taken"
     finally:
         for p in procs:
             if p.poll() is None:
@@ -245,7 +260,7 @@ seed = {{ values = [5, 6] }}
     assert f"{killed['run_id']}: failed" in output
     runs = json.loads((out / "runs" / f"{killed['run_id']}.json").read_text())
     assert runs["error"] == killed["error"]
-    assert instances.instance_free("px4", killed["instance"])
+    assert not _left_behind("px4", killed["instance"])
     assert not list(work.glob("campaign_*"))  # working folders removed
     # One run id flown again: the same conditions; it lands where it landed before, give or take
     # what the autopilots' own threads make of the lockstep (docs/campaigns.md, repeatability).
