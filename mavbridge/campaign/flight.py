@@ -30,6 +30,7 @@ from ..plant.launch import (
     PX4_AIRFRAME,
     ardupilot_command,
     default_ardupilot_defaults,
+    prepare_px4,
     px4_command,
     read_param_file,
 )
@@ -64,8 +65,6 @@ def die_with_parent() -> None:
 def px4_folder(source: Path, cache: Path) -> Path:
     """A prepared copy of a PX4 SITL folder, made once per machine and source (runs share it;
     each has its own working directory)."""
-    from ..plant import launch
-
     stamp = (source / "bin" / "px4").stat()
     key = hashlib.sha1(f"{source.resolve()}:{stamp.st_size}:{stamp.st_mtime_ns}".encode()).hexdigest()[:12]
     target = cache / f"px4-sitl-{key}"
@@ -76,7 +75,8 @@ def px4_folder(source: Path, cache: Path) -> Path:
             partial = cache / f".px4-sitl-{key}.{os.getpid()}"
             shutil.rmtree(partial, ignore_errors=True)
             partial.mkdir()
-            launch.prepare_px4(source, partial)
+            prepare_px4(source, partial)
+            shutil.rmtree(target, ignore_errors=True)  # an earlier copy cut short
             partial.replace(target)
     return target / "px4" / "bin" / "px4"
 
