@@ -173,8 +173,8 @@ class Flight:
         self.start_autopilot()
         g = self.gcs = self.connect()
         self.wait("heartbeat", lambda: g.heartbeat() is not None, 60)
-        if self.autopilot == "ardupilot":  # its telemetry streams start when a ground station asks
-            g.conn.mav.request_data_stream_send(g.target, 1, 0, 10, 1)  # MAV_DATA_STREAM_ALL at 10 Hz
+        if self.autopilot == "ardupilot":  # its streams start when a ground station asks: the position only
+            g.conn.mav.request_data_stream_send(g.target, 1, 6, 10, 1)  # MAV_DATA_STREAM_POSITION at 10 Hz
         else:
             g.set_rates(PX4_RATES)
         self.result["autopilot_version"] = g.version()
@@ -359,6 +359,9 @@ def run(spec: dict, instance: int, fmu: Path, workdir: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    # The plant's thread answers each lockstep frame (ArduPilot: 1200 a simulated second) and must
+    # not wait the default 5 ms for the client's thread to hand over the interpreter lock.
+    sys.setswitchinterval(0.0002)
     if len(argv) != 2:
         print("usage: python -m mavbridge.campaign.flight RUN.json WORKDIR", file=sys.stderr)
         return 2
