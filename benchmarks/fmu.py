@@ -21,11 +21,19 @@ next to them, not asserted.
    rates (-0.3, -1.2, 1.5) rad/s) against a reference from RK4 with h = 1e-4 s; over a grid of
    rtol and max step h, the fastest setting whose largest attitude error (phi, theta, psi, at
    every 0.1 s) is <= 1e-6 rad, with its real-time factor.
+
+The floor: the same tumble as the plainest pure-Python program would step it (floor_run: a
+quaternion Newton-Euler right-hand side, classic RK4 at h = 1 ms, no controller, no checks, no
+outputs), timed in this run. quad.fmu's figures are also printed as multiples of the floor's
+real-time factor, so a change in the model's cost shows whatever the machine's load: RK4 at 1 s
+communication steps (the model's own cost, fmpy's per-call cost spread thin) and RK45's fastest
+setting in the FMU2Slave loop.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import sys
 import tempfile
@@ -47,6 +55,7 @@ RECORD = ("x", "y", "z", "phi", "theta", "psi")
 ATTITUDE = ("phi", "theta", "psi")
 TARGET_RK4, TARGET_OVERHEAD, TARGET_RK45 = 140.0, 1.2, 800.0
 TARGET_NATIVE_FMPY, TARGET_NATIVE_RATIO, TARGET_C_HOST = 1000.0, 50.0, 5000.0
+TARGET_RK4_FLOOR, TARGET_RK45_FLOOR = 0.8, 8.0  # quad.fmu's real-time factor / the floor's
 C_HOST = Path(__file__).resolve().parent.parent / "docs" / "c_host" / "c_host.c"
 C_HOST_STEPS = 20000  # 200 s simulated
 RK45_RTOL = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
@@ -62,6 +71,45 @@ def best_of(n: int, fn):
         result = fn()
         best = min(best, time.perf_counter() - t0)
     return best, result
+
+
+def floor_run(stop: float = STOP, h: float = 1e-3) -> tuple:
+    """The tumble of section 3 stepped by the plainest pure-Python program: quaternion
+    Newton-Euler, RK4 at h, the thrust held, the quaternion renormalised after each step."""
+    p = Params()
+    m, g, ixx, iyy, izz = p.m, p.g, p.Ixx, p.Iyy, p.Izz
+    thrust = p.m * p.g + 1.0
+    kx, ky, kz = (izz - iyy) / ixx, (ixx - izz) / iyy, (iyy - ixx) / izz
+
+    def f(s):
+        _, _, _, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr = s
+        a = 2.0 * thrust / m
+        return (vx, vy, vz, a * (qx * qz + qw * qy), a * (qy * qz - qw * qx),
+                0.5 * a * (1.0 - 2.0 * (qx * qx + qy * qy)) - g,
+                -0.5 * (qx * wp + qy * wq + qz * wr), 0.5 * (qw * wp + qy * wr - qz * wq),
+                0.5 * (qw * wq + qz * wp - qx * wr), 0.5 * (qw * wr + qx * wq - qy * wp),
+                -kx * wq * wr, -ky * wr * wp, -kz * wp * wq)
+
+    s = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -0.3, -1.2, 1.5)
+    for _ in range(int(round(stop / h))):
+        k1 = f(s)
+        k2 = f(tuple(y + 0.5 * h * k for y, k in zip(s, k1)))
+        k3 = f(tuple(y + 0.5 * h * k for y, k in zip(s, k2)))
+        k4 = f(tuple(y + h * k for y, k in zip(s, k3)))
+        s = tuple(y + h / 6.0 * (a + 2.0 * (b + c) + d) for y, a, b, c, d in zip(s, k1, k2, k3, k4))
+        n = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
+        s = (*s[:6], s[6] / n, s[7] / n, s[8] / n, s[9] / n, *s[10:])
+    return s
+
+
+def timed_floor() -> tuple[float, float]:
+    """(wall, CPU) real-time factors of floor_run, each the best of 5."""
+    wall, cpu = math.inf, math.inf
+    for _ in range(5):
+        t0, c0 = time.perf_counter(), time.process_time()
+        floor_run()
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return STOP / wall, STOP / cpu
 
 
 def fmu_run(fmu: str, start: dict, interval: float, stop: float = STOP, names=RECORD):
@@ -141,7 +189,7 @@ def c_host_run(fmu: str, tmp: Path) -> tuple[float, float] | None:
     return best
 
 
-def native_section(fmu: str, native: str, tmp: Path) -> None:
+def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float]) -> None:
     print(f"0. quad.fmu and quad_native.fmu, RK4, h = 1 ms, Euler-Lagrange, mode 1 step response, {STOP:g} s, "
           f"FMU2Slave loop (doStep + getReal of {len(RECORD)} outputs per step)")
     print("   (wall time; in brackets the process's CPU time, what the figure would be on an idle machine)")
@@ -153,6 +201,13 @@ def native_section(fmu: str, native: str, tmp: Path) -> None:
             rtf[name, interval], cpu_rtf[name, interval] = STOP / wall, STOP / cpu
             print(f"   {name:16s} communication step {interval:5g} s: {wall * 1e3:8.1f} ms = {STOP / wall:8.0f}x "
                   f"real time [{STOP / cpu:.0f}x] (phi at {STOP:g} s: {values[3]:.12f})")
+    floor_wall, floor_cpu = floor
+    for interval in (0.01, 1.0):
+        print(f"   quad.fmu at {interval:g} s steps / the floor: {rtf['quad.fmu', interval] / floor_wall:.2f} "
+              f"[{cpu_rtf['quad.fmu', interval] / floor_cpu:.2f}]")
+    at_1s = rtf["quad.fmu", 1.0] / floor_wall
+    print(f"   target quad.fmu RK4 >= {TARGET_RK4_FLOOR:g}x the floor at 1 s steps: "
+          f"{verdict(at_1s >= TARGET_RK4_FLOOR)} (measured {at_1s:.2f} [{cpu_rtf['quad.fmu', 1.0] / floor_cpu:.2f}])")
     ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
     native_10ms = rtf["quad_native.fmu", 0.01]
     print(f"   target quad_native >= {TARGET_NATIVE_FMPY:g}x real time in fmpy at 10 ms steps: "
@@ -177,7 +232,7 @@ def native_section(fmu: str, native: str, tmp: Path) -> None:
           f"ctypes add {fmpy_call * 1e6:.1f} us per communication step")
 
 
-def rk45_grid(name: str, fmu: str, start: dict, reference: dict) -> None:
+def rk45_grid(name: str, fmu: str, start: dict, reference: dict, floor: tuple[float, float]) -> None:
     """The RK45 grid on one FMU: every (rtol, h) setting, then the fastest within ATTITUDE_TOL."""
     fixed, _ = best_of(3, lambda: fmu_run(fmu, PAPER, 0.01, stop=0.01))
     rk4_time, rk4_res = best_of(2, lambda: fmu_run(fmu, start, 0.1, names=ATTITUDE))
@@ -201,12 +256,18 @@ def rk45_grid(name: str, fmu: str, start: dict, reference: dict) -> None:
     loosest = max(r[1] for r in passing)
     s = {**start, "integrator": 4, "rtol": rtol, "h": h}
     wall, _ = best_of(3, lambda: fmu_run(fmu, s, 0.1, names=ATTITUDE))
-    loop = min(step_loop(fmu, s, 0.1, names=ATTITUDE)[0] for _ in range(3))
+    loops = [step_loop(fmu, s, 0.1, names=ATTITUDE) for _ in range(3)]
+    loop, loop_cpu = min(r[0] for r in loops), min(r[1] for r in loops)
     print(f"   {name}: fastest within {ATTITUDE_TOL:g} rad: rtol {rtol:g}, h {h:g} s -> {STOP / wall:.0f}x real time "
           f"(best of 3: {wall:.3f} s; {STOP / max(wall - fixed, 1e-9):.0f}x without the fixed cost of "
           f"{fixed * 1e3:.1f} ms per simulate_fmu call), attitude error {err:.1e} rad; loosest rtol within "
           f"{ATTITUDE_TOL:g} rad: {loosest:g}; target >= {TARGET_RK45:g}x: {verdict(STOP / wall >= TARGET_RK45)}; "
-          f"in an FMU2Slave loop at 0.1 s steps: {STOP / loop:.0f}x")
+          f"in an FMU2Slave loop at 0.1 s steps: {STOP / loop:.0f}x [{STOP / loop_cpu:.0f}x]")
+    if name == "quad.fmu":
+        floor_wall, floor_cpu = floor
+        times = STOP / loop / floor_wall
+        print(f"   quad.fmu RK45 (FMU2Slave loop) / the floor: {times:.2f} [{STOP / loop_cpu / floor_cpu:.2f}]; "
+              f"target >= {TARGET_RK45_FLOOR:g}: {verdict(times >= TARGET_RK45_FLOOR)}")
 
 
 def tumble_start() -> dict:
@@ -228,8 +289,11 @@ def main() -> int:
         fmu = str(build_quad(Path(tmp) / "quad.fmu"))
         native = str(build_native(Path(tmp) / "quad_native.fmu"))
         print(f"quad.fmu and quad_native.fmu built from the working tree; Python {sys.version.split()[0]}, "
-              f"fmpy {fmpy.__version__}\n")
-        native_section(fmu, native, Path(tmp))
+              f"fmpy {fmpy.__version__}; load average {os.getloadavg()[0]:.2f} at the start\n")
+        floor = timed_floor()
+        print(f"floor (pure-Python quaternion Newton-Euler, RK4 h = 1 ms, the tumble of 3., no controller, checks or "
+              f"outputs): {floor[0]:.0f}x real time [{floor[1]:.0f}x]\n")
+        native_section(fmu, native, Path(tmp), floor)
         print()
         fixed, _ = best_of(3, lambda: fmu_run(fmu, PAPER, 0.01, stop=0.01))
         print(f"fixed cost of one simulate_fmu call (extract, load, instantiate, 1 step): {fixed * 1e3:.1f} ms\n")
@@ -257,7 +321,8 @@ def main() -> int:
         print(f"   reference: RK4 h = 1e-4 through the core ({t_ref:.1f} s); it differs from RK4 h = 5e-5 by "
               f"{attitude_error(check, reference):.1e} rad")
         for name, path in (("quad.fmu", fmu), ("quad_native.fmu", native)):
-            rk45_grid(name, path, start, reference)
+            rk45_grid(name, path, start, reference, floor)
+        print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
 
 
