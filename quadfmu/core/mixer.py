@@ -36,6 +36,7 @@ def rotor_speeds_for_wrench(thrust, tau_x, tau_y, tau_z, k, l, b, omega_max, xm=
     """
     g1, g2, g3, g4 = squared_speeds_for_wrench(thrust, tau_x, tau_y, tau_z, k, l, b, frame, spin)
     gmax = omega_max * omega_max
-    c1, c2, c3, c4 = (xm.clip(g, 0.0, gmax) for g in (g1, g2, g3, g4))
+    clip = xm.clip
+    c1, c2, c3, c4 = clip(g1, 0.0, gmax), clip(g2, 0.0, gmax), clip(g3, 0.0, gmax), clip(g4, 0.0, gmax)
     saturated = (c1 != g1) | (c2 != g2) | (c3 != g3) | (c4 != g4)
     return xm.sqrt(c1), xm.sqrt(c2), xm.sqrt(c3), xm.sqrt(c4), saturated

@@ -47,6 +47,7 @@ from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
 
 MODES = tuple(Mode)
 OPEN_LOOP_MODES = (Mode.ROTOR_SPEEDS, Mode.MOTORS)  # the inputs command the rotors directly
+POSITION_MODE = Mode.POSITION  # looked up once: an Enum member's lookup costs more than the comparison
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
@@ -74,6 +75,8 @@ class Inputs:
 
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
+        if self._plainly_valid():
+            return
         if self.mode not in MODES:
             raise InputError("mode", self.mode, f"must be one of {MODES}")
         named = (
@@ -99,6 +102,29 @@ class Inputs:
         for name, v in zip(("wind_x", "wind_y", "wind_z"), self.wind):
             if not math.isfinite(v):
                 raise InputError(name, v)
+
+
+    def _plainly_valid(self) -> bool:
+        """validate()'s checks in one expression, for the inputs it accepts: False (a NaN fails
+        every comparison, a wrong shape or type lands here too) sends validate() through them one
+        by one, to name the bad input. Runs at every step of the vehicle."""
+        inf = math.inf
+        try:
+            w1, w2, w3, w4 = self.omega
+            e1, e2, e3, e4 = self.efficiency
+            m1, m2, m3, m4 = self.motors
+            phi, theta, psi = self.eta_ref
+            x, y, z = self.position_ref
+            wx, wy, wz = self.wind
+            return (self.mode in MODES and 0.0 <= w1 < inf and 0.0 <= w2 < inf and 0.0 <= w3 < inf and 0.0 <= w4 < inf
+                    and 0.0 <= e1 < inf and 0.0 <= e2 < inf and 0.0 <= e3 < inf and 0.0 <= e4 < inf
+                    and 0.0 <= self.thrust_ref < inf
+                    and -inf < m1 < inf and -inf < m2 < inf and -inf < m3 < inf and -inf < m4 < inf
+                    and -inf < phi < inf and -inf < theta < inf and -inf < psi < inf
+                    and -inf < x < inf and -inf < y < inf and -inf < z < inf
+                    and -inf < wx < inf and -inf < wy < inf and -inf < wz < inf)
+        except (TypeError, ValueError):
+            return False
 
 
 @dataclass
@@ -236,11 +262,15 @@ class Vehicle:
         slack = 1e-9 * h
         saturated = False
         self._open_loop = None
-        lagged = self._lagged()
+        # Decided once per call, not per internal step (an Enum member's lookup alone costs more
+        # than a comparison). RK45 steps freely only open loop, without motor lag and without
+        # gusts (they need the grid).
+        self._lag = self._lagged()
+        self._air_input = self.turbulence is not None or self._air
+        free_rk45 = p.integrator == Integrator.RK45 and not self._lag and self.turbulence is None
         while end - self.t > slack:
             open_loop = inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack
-            # air: gusts need the grid
-            if p.integrator == Integrator.RK45 and open_loop and not lagged and self.turbulence is None:
+            if free_rk45 and open_loop:
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
                 target = end if inputs.mode in OPEN_LOOP_MODES else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
@@ -302,12 +332,12 @@ class Vehicle:
             speeds, saturated = self.held
             command = (speeds, self._wrench(*speeds, inputs), saturated)
         speeds, wrench, saturated = command
-        if self._lagged():
+        if self._lag:
             speeds = lagged_speeds(self.omega_applied, speeds, h, p.motor_tau_up, p.motor_tau_down)
             wrench = self._wrench(*speeds, inputs)
         self.omega_applied = speeds
         self.wrench = wrench
-        if self.turbulence is not None or self._air:  # air (issue 13): the wind and the rotor speeds too
+        if self._air_input:  # air (issue 13): the wind and the rotor speeds too
             self._air_velocity(inputs)
             wrench = self._rhs_input(wrench)
         s = self.state
@@ -371,7 +401,7 @@ class Vehicle:
         p = self.params
         s = self.euler_state()
         eta, eta_dot = s[EULER], s[EULER_RATES]
-        if inputs.mode == Mode.POSITION:
+        if inputs.mode == POSITION_MODE:
             phi_ref, theta_ref, thrust = position_setpoints(s[POSITION], s[VELOCITY], eta, inputs.position_ref, p)
             eta_ref = (phi_ref, theta_ref, inputs.eta_ref[2])
         else:
@@ -385,6 +415,8 @@ class Vehicle:
 
     def _check(self, s: tuple | None = None) -> None:
         s = self.state if s is None else s
+        if within_limits(s):  # the common case, at every internal step, in one expression
+            return
         if not all(math.isfinite(v) for v in s):
             raise DivergenceError(f"numerical divergence: state is not finite at t = {self.t:.6g}: {s}")
         if max(abs(v) for v in s[POSITION]) > MAX_POSITION or max(abs(v) for v in s[VELOCITY]) > MAX_SPEED:
@@ -435,6 +467,21 @@ class Vehicle:
         a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
         resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
         return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
+
+
+def within_limits(s: tuple) -> bool:
+    """Whether a state passes Vehicle._check: every entry finite, position, velocity and angular
+    rates within MAX_POSITION, MAX_SPEED and MAX_RATE. Chained comparisons, unrolled for the 12
+    entries of the Euler-Lagrange layout and the 13 of the quaternion one: a NaN fails every one."""
+    p, v, r, inf = MAX_POSITION, MAX_SPEED, MAX_RATE, math.inf
+    if len(s) == 12:
+        x, y, z, vx, vy, vz, a1, a2, a3, w1, w2, w3 = s
+        a4 = 0.0
+    else:
+        x, y, z, vx, vy, vz, a1, a2, a3, a4, w1, w2, w3 = s
+    return (-p <= x <= p and -p <= y <= p and -p <= z <= p and -v <= vx <= v and -v <= vy <= v and -v <= vz <= v
+            and -r <= w1 <= r and -r <= w2 <= r and -r <= w3 <= r
+            and -inf < a1 < inf and -inf < a2 < inf and -inf < a3 < inf and -inf < a4 < inf)
 
 
 def total_energy(p: Params, velocity, rates, z) -> float:
