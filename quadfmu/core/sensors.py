@@ -136,13 +136,27 @@ class SensorModel:
         self.imu_noise = (0.0,) * 6
         self.baro_noise = 0.0
         self.mag_noise = (0.0, 0.0, 0.0)
-        self.gps: tuple | None = None  # (lat, lon, alt, vn, ve, vd) of the last fix
+        self._fix: tuple | None = None  # the last fix as taken: (x, y, z) ENU of home, then (vn, ve, vd)
+        self._gps: tuple | None = None  # its geodetic form, once asked for (see gps)
         self.gps_time = -math.inf
 
+    @property
+    def gps(self) -> tuple | None:
+        """(lat, lon, alt, vn, ve, vd) of the last fix, None before the first. The WGS-84
+        conversion (about 0.2 ms in pymap3d, more than a whole internal step) runs when a reading
+        or a snapshot asks for it, not at every fix: a host that never reads GPS never pays it."""
+        if self._gps is None and self._fix is not None:
+            x, y, z, vn, ve, vd = self._fix
+            self._gps = (*gps_position(x, y, z, self.config), vn, ve, vd)
+        return self._gps
+
+    @gps.setter
+    def gps(self, value: tuple | None) -> None:
+        self._fix, self._gps = None, value
+
     def snapshot(self) -> dict:
-        # This runs before every step (for rollback on error). Without noise the generator is never
-        # drawn from, so its state (625 numbers) is not copied. With noise it stays a tuple (JSON
-        # turns tuples into lists when the FMU serialises its state).
+        # Without noise the generator is never drawn from, so its state (625 numbers) is not copied.
+        # With noise it stays a tuple (JSON turns tuples into lists when the FMU serialises its state).
         rng = self.rng.getstate() if self.config.sensor_noise else None
         return {"rng": rng, "gyro_bias": list(self.gyro_bias),
                 "accel_bias": list(self.accel_bias), "imu_noise": list(self.imu_noise),
@@ -162,6 +176,19 @@ class SensorModel:
         self.gps = None if snap["gps"] is None else tuple(snap["gps"])
         self.gps_time = -math.inf if snap["gps_time"] is None else snap["gps_time"]
 
+    def saved(self) -> tuple:
+        """What sample() changes, to put back with roll_back() when the step it belongs to fails:
+        references to immutable values (and the generator's state with noise on), no copies."""
+        rng = self.rng.getstate() if self.config.sensor_noise else None
+        return (rng, self.gyro_bias, self.accel_bias, self.imu_noise, self.baro_noise, self.mag_noise, self._fix,
+                self._gps, self.gps_time)
+
+    def roll_back(self, saved: tuple) -> None:
+        rng, self.gyro_bias, self.accel_bias, self.imu_noise, self.baro_noise, self.mag_noise, self._fix, \
+            self._gps, self.gps_time = saved
+        if rng is not None:
+            self.rng.setstate(rng)
+
     def sample(self, t: float, dt: float, position, velocity) -> None:
         """Draw this step's noise (over dt of IMU time) and take a GPS fix if one is due at t."""
         c = self.config
@@ -177,29 +204,33 @@ class SensorModel:
             self.mag_noise = (g(0.0, c.mag_noise), g(0.0, c.mag_noise), g(0.0, c.mag_noise))
         period = 1.0 / c.gps_rate
         if t >= self.gps_time + period * (1.0 - 1e-9):
-            self.gps_time = t if self.gps is None else self.gps_time + period * max(1, int((t - self.gps_time) / period
-                                                                                         + 1e-9))
+            first = self._fix is None and self._gps is None
+            self.gps_time = t if first else self.gps_time + period * max(1, int((t - self.gps_time) / period + 1e-9))
             x, y, z = position
             vx, vy, vz = velocity
             if c.sensor_noise:
                 g = self.rng.gauss
                 x, y, z = x + g(0.0, c.gps_noise_h), y + g(0.0, c.gps_noise_h), z + g(0.0, c.gps_noise_v)
                 vx, vy, vz = vx + g(0.0, c.gps_vel_noise), vy + g(0.0, c.gps_vel_noise), vz + g(0.0, c.gps_vel_noise)
-            self.gps = (*gps_position(x, y, z, c), vy, vx, -vz)
+            self._fix, self._gps = (x, y, z, vy, vx, -vz), None
 
     def readings(self, acceleration, g: float, rotation, rates, altitude: float) -> dict:
-        """All SENSOR_OUTPUTS for the true acceleration, attitude, rates and altitude (AMSL)."""
+        """SENSOR_OUTPUTS but the GPS's (gps_readings) for the true acceleration, attitude, rates
+        and altitude (AMSL)."""
         c = self.config
         ax, ay, az = specific_force(acceleration, g, rotation)
         n = self.imu_noise
         ba, bg = self.accel_bias, self.gyro_bias
         mx, my, mz = magnetometer((c.mag_north, c.mag_east, c.mag_down), rotation)
         pressure, temperature = barometer(altitude)
-        lat, lon, alt, vn, ve, vd = self.gps
         return {
             "acc_x": ax + ba[0] + n[0], "acc_y": ay + ba[1] + n[1], "acc_z": az + ba[2] + n[2],
             "gyro_x": rates[0] + bg[0] + n[3], "gyro_y": rates[1] + bg[1] + n[4], "gyro_z": rates[2] + bg[2] + n[5],
             "mag_x": mx + self.mag_noise[0], "mag_y": my + self.mag_noise[1], "mag_z": mz + self.mag_noise[2],
             "baro_pressure": pressure + self.baro_noise, "baro_temperature": temperature,
-            "gps_lat": lat, "gps_lon": lon, "gps_alt": alt, "gps_vn": vn, "gps_ve": ve, "gps_vd": vd,
         }
+
+    def gps_readings(self) -> dict:
+        """The GPS outputs: the last fix."""
+        lat, lon, alt, vn, ve, vd = self.gps
+        return {"gps_lat": lat, "gps_lon": lon, "gps_alt": alt, "gps_vn": vn, "gps_ve": ve, "gps_vd": vd}

@@ -41,7 +41,7 @@ def simulate(params: Params, initial: InitialConditions, inputs: Inputs | Callab
     record = {name: np.empty(n + 1) for name in ("time", *names)}
 
     def store(i: int) -> None:
-        out = vehicle.outputs()
+        out = vehicle.output_view()
         record["time"][i] = vehicle.t
         for name in names:
             record[name][i] = out[name]

@@ -33,7 +33,7 @@ from .motors import lagged_speeds, rotor_speed_for_command
 from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
-from .sensors import SensorConfig, SensorModel
+from .sensors import SENSOR_OUTPUTS, SensorConfig, SensorModel
 from .states import (
     BODY_RATES,
     EULER,
@@ -243,14 +243,28 @@ class Vehicle:
             raise InputError("step size", duration, f"needs more than {MAX_SUBSTEPS} internal steps of "
                              f"h = {self.params.h:g} s; take smaller communication steps or a larger h")
         inputs.validate()
-        before = self.snapshot()
+        before = self._saved()
         try:
             self._advance(inputs, duration)
             self._check()
             self.sensors.sample(self.t, duration, self.state[POSITION], self.state[VELOCITY])
         except Exception:
-            self.restore(before)
+            self._roll_back(before)
             raise
+
+    def _saved(self) -> tuple:
+        """What advance() may change, for its rollback: the attributes by reference (every value
+        they hold is immutable), the sensors' and the gusts' state. Not snapshot(): that builds
+        JSON-able lists (and converts the GPS fix) at every call."""
+        gusts = None if self.turbulence is None else (self.turbulence.n, self.turbulence.z)
+        return dict(self.__dict__), self.sensors.saved(), gusts
+
+    def _roll_back(self, saved: tuple) -> None:
+        attributes, sensors, gusts = saved
+        self.__dict__.update(attributes)
+        self.sensors.roll_back(sensors)
+        if gusts is not None:
+            self.turbulence.n, self.turbulence.z = gusts
 
     def _advance(self, inputs: Inputs, duration: float) -> None:
         # Internal steps sit on the grid start_time + n h whatever the host's communication step,
@@ -337,7 +351,7 @@ class Vehicle:
             wrench = self._wrench(*speeds, inputs)
         self.omega_applied = speeds
         self.wrench = wrench
-        if self._air_input:  # air (issue 13): the wind and the rotor speeds too
+        if self._air_input:  # drag, ground effect or gusts: the rhs takes the wind and the rotor speeds too
             self._air_velocity(inputs)
             wrench = self._rhs_input(wrench)
         s = self.state
@@ -433,40 +447,114 @@ class Vehicle:
 
     def outputs(self) -> dict:
         """All of interface.md's outputs for the current state."""
-        p = self.params
-        s = self.state
-        if self.quaternion:
-            x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr = s
-            ph, th, ps = euler_from_quaternion(qw, qx, qy, qz)
-            dph, dth, dps = euler_rates(ph, th, wp, wq, wr)
-            rot = rotation_from_quaternion(qw, qx, qy, qz)
-        else:
-            x, y, z, vx, vy, vz, ph, th, ps, dph, dth, dps = s
-            qw, qx, qy, qz = quaternion_from_euler(ph, th, ps)
-            wp, wq, wr = body_rates(ph, th, dph, dth, dps)
-            rot = rotation_matrix(ph, th, ps)
-        thrust, tx, ty, tz = self.wrench
-        out = {
-            "x": x, "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz,
-            "phi": ph, "theta": th, "psi": ps, "dphi": dph, "dtheta": dth, "dpsi": dps,
-            "p": wp, "q": wq, "r": wr, "qw": qw, "qx": qx, "qy": qy, "qz": qz,
-            "thrust": thrust, "tau_x": tx, "tau_y": ty, "tau_z": tz,
-            "energy": total_energy(p, (vx, vy, vz), (wp, wq, wr), z),
-            "saturated": self.saturated, "landed": self.landed,
-        }
-        for i, w in enumerate(self.omega_applied, start=1):
-            out[f"omega{i}_out"] = w
-        for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l, p.frame), start=1):
-            out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
-        out.update(self.sensors.readings(self.acceleration(), p.g, rot, (wp, wq, wr), self.sensor_config.home_alt + z))
-        out.update(air_outputs(p, z, (vx, vy, vz), rot, self.wind, self.gust, sum(self.omega_applied)))  # air
-        return out
+        return OutputView(self).all()
+
+    def output_view(self) -> OutputView:
+        """The outputs for the current state, each group computed when first read (OutputView)."""
+        return OutputView(self)
 
     def acceleration(self) -> tuple:
         """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
         a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
         resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
         return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
+
+
+class OutputView:
+    """A vehicle's outputs at one instant, each group of them computed when one of its outputs is
+    first read: a host that reads six outputs after a step pays for their group only, not for the
+    accelerometer's right-hand side evaluation, the GPS fix's WGS-84 conversion, the hubs or the air.
+    Every output is the same function of the vehicle as in outputs(), which reads them all. The
+    vehicle must not change while the view is in use (make a new one after a step)."""
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
+        self.values: dict = {}
+        self._attitude: tuple | None = None
+
+    def __getitem__(self, name: str):
+        values = self.values
+        if name not in values:
+            values.update(_OUTPUT_GROUP[name](self))
+        return values[name]
+
+    def all(self) -> dict:
+        for group in _OUTPUT_GROUPS:
+            self.values.update(group(self))
+        return self.values
+
+    def attitude(self) -> tuple:
+        """(Euler angles, their rates, body rates, quaternion, rotation matrix) of the state."""
+        if self._attitude is None:
+            v = self.vehicle
+            if v.quaternion:
+                _, _, _, _, _, _, qw, qx, qy, qz, wp, wq, wr = v.state
+                ph, th, ps = euler_from_quaternion(qw, qx, qy, qz)
+                dph, dth, dps = euler_rates(ph, th, wp, wq, wr)
+                rot = rotation_from_quaternion(qw, qx, qy, qz)
+            else:
+                _, _, _, _, _, _, ph, th, ps, dph, dth, dps = v.state
+                qw, qx, qy, qz = quaternion_from_euler(ph, th, ps)
+                wp, wq, wr = body_rates(ph, th, dph, dth, dps)
+                rot = rotation_matrix(ph, th, ps)
+            self._attitude = ((ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz), rot)
+        return self._attitude
+
+
+def _motion_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    x, y, z, vx, vy, vz = v.state[0:6]
+    (ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz), _ = view.attitude()
+    thrust, tx, ty, tz = v.wrench
+    w1, w2, w3, w4 = v.omega_applied
+    return {
+        "x": x, "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz,
+        "phi": ph, "theta": th, "psi": ps, "dphi": dph, "dtheta": dth, "dpsi": dps,
+        "p": wp, "q": wq, "r": wr, "qw": qw, "qx": qx, "qy": qy, "qz": qz,
+        "thrust": thrust, "tau_x": tx, "tau_y": ty, "tau_z": tz,
+        "energy": total_energy(v.params, (vx, vy, vz), (wp, wq, wr), z),
+        "saturated": v.saturated, "landed": v.landed,
+        "omega1_out": w1, "omega2_out": w2, "omega3_out": w3, "omega4_out": w4,
+    }
+
+
+def _hub_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    x, y, z = v.state[0:3]
+    out = {}
+    for i, hub in enumerate(rotor_hub_positions(x, y, z, view.attitude()[4], v.params.l, v.params.frame), start=1):
+        out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
+    return out
+
+
+def _sensor_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    _, _, rates, _, rot = view.attitude()
+    return v.sensors.readings(v.acceleration(), v.params.g, rot, rates, v.sensor_config.home_alt + v.state[2])
+
+
+def _gps_outputs(view: OutputView) -> dict:
+    return view.vehicle.sensors.gps_readings()
+
+
+def _air_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    s = v.state
+    return air_outputs(v.params, s[2], s[3:6], view.attitude()[4], v.wind, v.gust, sum(v.omega_applied))
+
+
+# In outputs()' order. Each group's names are listed once, here, for OutputView's lookup.
+_OUTPUT_GROUPS = (_motion_outputs, _hub_outputs, _sensor_outputs, _gps_outputs, _air_outputs)
+_GROUP_NAMES = {
+    _motion_outputs: ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "p", "q",
+                      "r", "qw", "qx", "qy", "qz", "thrust", "tau_x", "tau_y", "tau_z", "energy", "saturated",
+                      "landed", "omega1_out", "omega2_out", "omega3_out", "omega4_out"),
+    _hub_outputs: tuple(f"rotor{i}_{axis}" for i in range(1, 5) for axis in "xyz"),
+    _sensor_outputs: tuple(n for n in SENSOR_OUTPUTS if not n.startswith("gps_")),
+    _gps_outputs: tuple(n for n in SENSOR_OUTPUTS if n.startswith("gps_")),
+    _air_outputs: ("gust_x", "gust_y", "gust_z", "drag_x", "drag_y", "drag_z", "ground_effect_gain"),
+}
+_OUTPUT_GROUP = {name: group for group, names in _GROUP_NAMES.items() for name in names}
 
 
 def within_limits(s: tuple) -> bool:

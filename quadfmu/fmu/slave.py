@@ -6,6 +6,7 @@ from dataclasses import fields
 
 from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle
 from ..core.sensors import SensorConfig
+from ..core.vehicle import OutputView
 from .adapter import TableSlave
 from .variables import INITIAL_NAMES, QUAD_VARIABLES
 
@@ -28,7 +29,7 @@ class QuadSlave(TableSlave):
         self.vehicle: Vehicle | None = None
         self.fault = ""  # why the instance cannot step; set at initialisation
         self.params_dirty = False
-        self.cache: dict | None = None
+        self.cache: OutputView | None = None  # the outputs of the current state, computed as read
         self.outputs_names = {v.name for v in QUAD_VARIABLES if v.causality == "output"}
 
     # --- variables ----------------------------------------------------------------------
@@ -40,7 +41,7 @@ class QuadSlave(TableSlave):
                 vehicle = self.vehicle or self._build_vehicle()
             except QuadError:  # no valid model (the reason is logged at initialisation): no values
                 return _NO_VALUE[self.table[name].type]
-            self.cache = vehicle.outputs()
+            self.cache = vehicle.output_view()
         return self.cache[name]
 
     def write(self, name, value):
