@@ -51,6 +51,14 @@ class Message:
 MESSAGES: list[Message] = []
 
 
+def shipped_pythonfmu_binary() -> bytes:
+    """pythonfmu's Linux binary as it ships, before the builder's repairs."""
+    import pythonfmu
+
+    binaries = Path(pythonfmu.__file__).parent / "resources" / "binaries"
+    return (binaries / "linux64" / "libpythonfmu-export.so").read_bytes()
+
+
 def _record(env, instance_name, status, category, message) -> None:
     MESSAGES.append(Message((instance_name or b"").decode(), status, (category or b"").decode(),
                             (message or b"").decode(errors="replace")))

@@ -5,6 +5,8 @@ released (the process may crash later). What each entry point can return through
 (pythonfmu-export, fmi_functions.cpp / PySlaveInstance.cpp of 0.7.0):
   fmi2DoStep         fmi2OK, or fmi2Discard when do_step returns False; an exception: fmi2Fatal
   every other call   fmi2OK; an exception: fmi2Fatal (there is no path to fmi2Error or fmi2Warning)
+except fmi2DeSerializeFMUstate in the Linux binary the builder repairs (deserialize_error.py): it
+answers fmi2Error when the instance's _fmu_state_from_bytes returns None, after logging why.
 So where FMI 2.0 asks for fmi2Error this adapter does the nearest thing the wrapper allows: it
 refuses the request (a setter keeps the old value, a state is not restored, a step does not
 advance), logs the reason with status fmi2Error (category logStatusError), returns fmi2OK from
@@ -101,6 +103,9 @@ class TableSlave(Fmi2Slave):
         self.time = 0.0  # where the next communication step must start
         self.stop_time: float | None = None
         self.experiment_fault = ""  # why fmi2SetupExperiment was refused
+        # The repaired binary decodes a serialized state through the instance, the shipped one
+        # through the class's static method of the same name (see _decode_fmu_state).
+        self._fmu_state_from_bytes = self._decode_fmu_state
         for v in self.VARIABLES:
             kind = _TYPES[v.type]
             var = kind(
@@ -306,7 +311,7 @@ class TableSlave(Fmi2Slave):
 
     def _state_problem(self, state) -> str:
         if isinstance(state, dict) and "invalid" in state and len(state) == 1:
-            return f"fmi2DeSerializeFMUstate was given bytes that are not a state of this FMU ({state['invalid']})"
+            return f"the bytes are not a state of this FMU ({state['invalid']})"
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             return "not a state of this FMU"
         values = state.get("values")
@@ -332,10 +337,24 @@ class TableSlave(Fmi2Slave):
     def _fmu_state_to_bytes(state) -> bytes:
         return json.dumps(state).encode("utf-8")
 
+    @guarded(None)
+    def _decode_fmu_state(self, data: bytes):
+        """fmi2DeSerializeFMUstate through a binary the builder repaired: bytes that are not a state
+        of this FMU (garbage, cut short, another FMU's) give None, which it answers with fmi2Error,
+        the reason logged. What fmi2SetFMUstate would still refuse is a malformed inside (checked
+        there, all or nothing)."""
+        state = TableSlave._fmu_state_from_bytes(data)
+        why = self._state_problem(state)
+        if why:
+            self.log_error(f"fmi2DeSerializeFMUstate refused: {why}")
+            return None
+        return state
+
     @staticmethod
     def _fmu_state_from_bytes(data: bytes):
         """Never raises (pythonfmu would answer fmi2Fatal): garbage becomes a state that
-        fmi2SetFMUstate refuses with the reason logged."""
+        fmi2SetFMUstate refuses with the reason logged. What an unrepaired binary calls (the
+        shipped win64 one); the instances' _decode_fmu_state shadows it."""
         try:
             state = json.loads(bytes(data).decode("utf-8"))
         except Exception as error:  # noqa: BLE001 - any garbage

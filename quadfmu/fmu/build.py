@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from . import exit_hook
+from . import deserialize_error, exit_hook
 from .variables import QUAD_VARIABLES, UNITS, Var
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # quadfmu/, installed or checked out
@@ -156,6 +156,7 @@ def build_tag(spec: FmuSpec) -> str:
     digest = hashlib.sha256()
     digest.update(pythonfmu_version().encode())
     digest.update(Path(exit_hook.__file__).read_bytes())
+    digest.update(Path(deserialize_error.__file__).read_bytes())
     digest.update(repr(spec.variables).encode())
     digest.update(repr(spec.default_experiment).encode())
     digest.update(spec.slave_source.read_bytes())
@@ -202,7 +203,7 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
                         continue
                     data = zin.read(item.filename)
                     if exit_hook.is_linux_library(item.filename):
-                        data = exit_hook.without_exit_hook(data)
+                        data = deserialize_error.with_deserialize_error(exit_hook.without_exit_hook(data))
                     zout.writestr(item.filename, data)
                 zout.writestr("modelDescription.xml", xml)
                 for f in sorted(docs.rglob("*")):

@@ -27,7 +27,7 @@ class UnknownBinary(ValueError):
     """The library is not the pythonfmu build this repair was written for."""
 
 
-def _sections(elf: bytes) -> list[tuple[int, int, int, int, int, int]]:
+def section_headers(elf: bytes) -> list[tuple[int, int, int, int, int, int]]:
     """(type, addr, offset, size, link, entsize) of every section header."""
     if elf[:4] != b"\x7fELF" or elf[4] != 2 or elf[5] != 1:
         raise UnknownBinary("not a little-endian 64-bit ELF file")
@@ -41,9 +41,9 @@ def _sections(elf: bytes) -> list[tuple[int, int, int, int, int, int]]:
     return headers
 
 
-def _symbol_offset(elf: bytes, name: bytes) -> int:
-    """File offset of a symbol's code, from the static symbol table."""
-    sections = _sections(elf)
+def symbol_location(elf: bytes, name: bytes) -> tuple[int, int]:
+    """(address, file offset) of a symbol's code, from the static symbol table."""
+    sections = section_headers(elf)
     for kind, _, offset, size, link, entsize in sections:
         if kind != SHT_SYMTAB:
             continue
@@ -53,13 +53,13 @@ def _symbol_offset(elf: bytes, name: bytes) -> int:
             start = strtab_offset + st_name
             if elf[start:elf.index(b"\0", start)] == name:
                 _, section_addr, section_offset, _, _, _ = sections[shndx]
-                return value - section_addr + section_offset
+                return value, value - section_addr + section_offset
     raise UnknownBinary(f"no symbol {name.decode()} (a stripped or different pythonfmu build)")
 
 
 def without_exit_hook(library: bytes) -> bytes:
     """The library with onLibraryUnload returning at once. Already repaired: returned unchanged."""
-    at = _symbol_offset(library, SYMBOL)
+    _, at = symbol_location(library, SYMBOL)
     body = library[at:at + 9]
     if body == ENDBR64 + RETURN:
         return library

@@ -15,6 +15,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from fmuhost import shipped_pythonfmu_binary
 
 from quadfmu.fmu import exit_hook
 
@@ -30,13 +31,6 @@ import sys, fmpy
 result = fmpy.simulate_fmu(sys.argv[1], stop_time=0.5, output=["z"])
 print("ROWS", len(result))
 """
-
-
-def _shipped_binary() -> bytes:
-    import pythonfmu
-
-    binaries = Path(pythonfmu.__file__).parent / "resources" / "binaries"
-    return (binaries / "linux64" / "libpythonfmu-export.so").read_bytes()
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +59,8 @@ def _with_binary(fmu: Path, binary: bytes, dest: Path) -> Path:
 
 
 def test_the_shipped_binary_resets_freed_state_at_exit_and_quad_fmus_does_not(quad_fmu, probe, tmp_path):
-    shipped = _run_and_exit(_with_binary(quad_fmu, _shipped_binary(), tmp_path / "shipped.fmu"), probe, tmp_path)
+    shipped_fmu = _with_binary(quad_fmu, shipped_pythonfmu_binary(), tmp_path / "shipped.fmu")
+    shipped = _run_and_exit(shipped_fmu, probe, tmp_path)
     assert "ROWS 51" in shipped.stdout, shipped.stderr[-2000:]
     assert "finalizePythonInterpreter called" in shipped.stderr  # the probe sees the bug's call
 
@@ -76,7 +71,7 @@ def test_the_shipped_binary_resets_freed_state_at_exit_and_quad_fmus_does_not(qu
 
 
 def test_the_repair_changes_five_bytes_and_is_idempotent():
-    shipped = _shipped_binary()
+    shipped = shipped_pythonfmu_binary()
     repaired = exit_hook.without_exit_hook(shipped)
     changed = [i for i, (a, b) in enumerate(zip(shipped, repaired, strict=True)) if a != b]
     assert len(changed) == 5 and changed[-1] - changed[0] == 4
@@ -100,5 +95,5 @@ def test_every_fmu_the_builder_makes_carries_the_repaired_binary(which, request)
         assert libraries
         for name in libraries:
             binary = z.read(name)
-            assert binary != _shipped_binary()
+            assert binary != shipped_pythonfmu_binary()
             assert exit_hook.without_exit_hook(binary) == binary  # nothing left to repair

@@ -1,8 +1,10 @@
 """Class 2 of issue 12: FMI 2.0 call-sequence and state rules, each refused with a logged reason.
 
 pythonfmu 0.7.0 can only return fmi2OK, fmi2Discard (doStep) or fmi2Fatal (any exception; see
-quadfmu/fmu/adapter.py). So a refused doStep answers fmi2Discard, a refused setter or state
-fmi2OK with an fmi2Error message logged, and the request has no effect. Never fmi2Fatal.
+quadfmu/fmu/adapter.py), and fmi2Error from fmi2DeSerializeFMUstate in the binary the builder
+repairs. So a refused doStep answers fmi2Discard, refused bytes to deserialize fmi2Error, a refused
+setter or state fmi2OK with an fmi2Error message logged, and the request has no effect. Never
+fmi2Fatal.
 """
 
 from __future__ import annotations
@@ -106,22 +108,18 @@ def _deserialize(quad: Quad, data: bytes):
 
 @pytest.mark.parametrize("garbage", [b"\x00\xff garbage", b"[1, 2, 3]", b'{"values": 3}', b"",
                                      b'{"format": 2, "values": {}, "phase": "stepping"}'])
-def test_deserialising_garbage_is_not_fatal_and_the_state_is_kept(quad, garbage):
+def test_deserialising_garbage_is_an_error_and_the_state_is_kept(quad, garbage):
     quad.start()
     quad.run(0.1, DT)
     before = quad.get("z", "vz", "phi")
-    try:
-        status, state = _deserialize(quad, garbage)
-    except FMICallException as error:  # fmpy raises on any non-OK status
-        pytest.fail(f"fmi2DeSerializeFMUstate returned {error.status}")
-    assert status == 0
     mark = len(MESSAGES)
-    quad.slave.setFMUstate(state)
+    with pytest.raises(FMICallException) as failure:  # fmpy raises on any non-OK status
+        _deserialize(quad, garbage)
+    assert failure.value.status == FMI_ERROR
     errors = errors_since(mark, quad)
-    assert errors and "fmi2SetFMUstate refused" in errors[-1], errors
+    assert errors and "fmi2DeSerializeFMUstate refused" in errors[-1], errors
     assert quad.get("z", "vz", "phi") == before
     quad.run(0.2, DT)
-    quad.slave.freeFMUstate(state)
 
 
 def test_malformed_state_inside_is_refused_whole(quad):
