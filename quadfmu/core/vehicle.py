@@ -283,8 +283,7 @@ class Vehicle:
         self._air_input = self.turbulence is not None or self._air
         free_rk45 = p.integrator == Integrator.RK45 and not self._lag and self.turbulence is None
         while end - self.t > slack:
-            open_loop = inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack
-            if free_rk45 and open_loop:
+            if free_rk45 and (inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack):
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
                 target = end if inputs.mode in OPEN_LOOP_MODES else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
