@@ -470,6 +470,7 @@ class OutputView:
         self.vehicle = vehicle
         self.values: dict = {}
         self._attitude: tuple | None = None
+        self._rotation: tuple | None = None
 
     def __getitem__(self, name: str):
         values = self.values
@@ -478,32 +479,42 @@ class OutputView:
         return values[name]
 
     def all(self) -> dict:
+        self.attitude()
+        self.rotation()  # in the order Vehicle.outputs always computed them (quad_native's C traces this)
         for group in _OUTPUT_GROUPS:
             self.values.update(group(self))
         return self.values
 
     def attitude(self) -> tuple:
-        """(Euler angles, their rates, body rates, quaternion, rotation matrix) of the state."""
+        """(Euler angles, their rates, body rates, quaternion) of the state."""
         if self._attitude is None:
             v = self.vehicle
             if v.quaternion:
                 _, _, _, _, _, _, qw, qx, qy, qz, wp, wq, wr = v.state
                 ph, th, ps = euler_from_quaternion(qw, qx, qy, qz)
                 dph, dth, dps = euler_rates(ph, th, wp, wq, wr)
-                rot = rotation_from_quaternion(qw, qx, qy, qz)
             else:
                 _, _, _, _, _, _, ph, th, ps, dph, dth, dps = v.state
                 qw, qx, qy, qz = quaternion_from_euler(ph, th, ps)
                 wp, wq, wr = body_rates(ph, th, dph, dth, dps)
-                rot = rotation_matrix(ph, th, ps)
-            self._attitude = ((ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz), rot)
+            self._attitude = ((ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz))
         return self._attitude
+
+    def rotation(self) -> tuple:
+        """The body -> inertial rotation matrix of the state (hubs, sensors, air; not the motion outputs)."""
+        if self._rotation is None:
+            v = self.vehicle
+            if v.quaternion:
+                self._rotation = rotation_from_quaternion(*v.state[6:10])
+            else:
+                self._rotation = rotation_matrix(*v.state[6:9])
+        return self._rotation
 
 
 def _motion_outputs(view: OutputView) -> dict:
     v = view.vehicle
     x, y, z, vx, vy, vz = v.state[0:6]
-    (ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz), _ = view.attitude()
+    (ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz) = view.attitude()
     thrust, tx, ty, tz = v.wrench
     w1, w2, w3, w4 = v.omega_applied
     return {
@@ -521,15 +532,15 @@ def _hub_outputs(view: OutputView) -> dict:
     v = view.vehicle
     x, y, z = v.state[0:3]
     out = {}
-    for i, hub in enumerate(rotor_hub_positions(x, y, z, view.attitude()[4], v.params.l, v.params.frame), start=1):
+    for i, hub in enumerate(rotor_hub_positions(x, y, z, view.rotation(), v.params.l, v.params.frame), start=1):
         out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
     return out
 
 
 def _sensor_outputs(view: OutputView) -> dict:
     v = view.vehicle
-    _, _, rates, _, rot = view.attitude()
-    return v.sensors.readings(v.acceleration(), v.params.g, rot, rates, v.sensor_config.home_alt + v.state[2])
+    return v.sensors.readings(v.acceleration(), v.params.g, view.rotation(), view.attitude()[2],
+                              v.sensor_config.home_alt + v.state[2])
 
 
 def _gps_outputs(view: OutputView) -> dict:
@@ -539,7 +550,7 @@ def _gps_outputs(view: OutputView) -> dict:
 def _air_outputs(view: OutputView) -> dict:
     v = view.vehicle
     s = v.state
-    return air_outputs(v.params, s[2], s[3:6], view.attitude()[4], v.wind, v.gust, sum(v.omega_applied))
+    return air_outputs(v.params, s[2], s[3:6], view.rotation(), v.wind, v.gust, sum(v.omega_applied))
 
 
 # In outputs()' order. Each group's names are listed once, here, for OutputView's lookup.
