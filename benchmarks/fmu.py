@@ -205,9 +205,9 @@ def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float])
     for interval in (0.01, 1.0):
         print(f"   quad.fmu at {interval:g} s steps / the floor: {rtf['quad.fmu', interval] / floor_wall:.2f} "
               f"[{cpu_rtf['quad.fmu', interval] / floor_cpu:.2f}]")
-    at_1s = rtf["quad.fmu", 1.0] / floor_wall
-    print(f"   target quad.fmu RK4 >= {TARGET_RK4_FLOOR:g}x the floor at 1 s steps: "
-          f"{verdict(at_1s >= TARGET_RK4_FLOOR)} (measured {at_1s:.2f} [{cpu_rtf['quad.fmu', 1.0] / floor_cpu:.2f}])")
+    at_1s, at_1s_cpu = rtf["quad.fmu", 1.0] / floor_wall, cpu_rtf["quad.fmu", 1.0] / floor_cpu
+    print(f"   target quad.fmu RK4 >= {TARGET_RK4_FLOOR:g}x the floor at 1 s steps (CPU time, which other work on the "
+          f"machine moves less): {verdict(at_1s_cpu >= TARGET_RK4_FLOOR)} (measured {at_1s:.2f} [{at_1s_cpu:.2f}])")
     ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
     native_10ms = rtf["quad_native.fmu", 0.01]
     print(f"   target quad_native >= {TARGET_NATIVE_FMPY:g}x real time in fmpy at 10 ms steps: "
@@ -265,9 +265,9 @@ def rk45_grid(name: str, fmu: str, start: dict, reference: dict, floor: tuple[fl
           f"in an FMU2Slave loop at 0.1 s steps: {STOP / loop:.0f}x [{STOP / loop_cpu:.0f}x]")
     if name == "quad.fmu":
         floor_wall, floor_cpu = floor
-        times = STOP / loop / floor_wall
-        print(f"   quad.fmu RK45 (FMU2Slave loop) / the floor: {times:.2f} [{STOP / loop_cpu / floor_cpu:.2f}]; "
-              f"target >= {TARGET_RK45_FLOOR:g}: {verdict(times >= TARGET_RK45_FLOOR)}")
+        times, times_cpu = STOP / loop / floor_wall, STOP / loop_cpu / floor_cpu
+        print(f"   quad.fmu RK45 (FMU2Slave loop) / the floor: {times:.2f} [{times_cpu:.2f}]; target >= "
+              f"{TARGET_RK45_FLOOR:g} (CPU time): {verdict(times_cpu >= TARGET_RK45_FLOOR)}")
 
 
 def tumble_start() -> dict:
