@@ -17,6 +17,8 @@ import json
 import math
 import os
 import queue
+import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -211,6 +213,7 @@ class Flight:
         self.thread.join(timeout=5)
         stats = self.plant.stats()
         self.plant.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)  # the autopilot's working folder: 2-22 MB a flight
         return stats
 
     def log_tail(self) -> str:
@@ -497,12 +500,31 @@ def _stabilize(f: Flight, g: Gcs, rc) -> dict:
     return out
 
 
+def private_tmp_script(keep: list[Path]) -> str:
+    """Shell commands, for a new mount namespace, that put a tmpfs of its own on /tmp (PX4's
+    /tmp/px4_lock-N and /tmp/px4-sock-N go there, apart from other flights') while every path of
+    `keep` under /tmp (a checkout, a virtual environment) stays where it was: bind-mounted back
+    from the old /tmp, held open as fd 9 across the mount."""
+    binds = []
+    for path in sorted({Path(p).resolve() for p in keep}):
+        if path.is_relative_to("/tmp") and path != Path("/tmp"):
+            rel = shlex.quote(path.relative_to("/tmp").as_posix())
+            binds.append(f"mkdir -p /tmp/{rel} && mount --no-canonicalize --bind /proc/self/fd/9/{rel} /tmp/{rel}")
+    return " && ".join(["exec 9</tmp", "mount -t tmpfs tmpfs /tmp", *binds, "exec 9<&-"])
+
+
+def visible_paths() -> list[Path]:
+    """What a flight reads after /tmp is replaced: this checkout, the Python environment, the SITL binaries."""
+    return [Path(__file__).resolve().parents[2], Path(sys.prefix), Path(sys.base_prefix), SHARED,
+            *(Path(p) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p)]
+
+
 def isolate(args) -> None:
-    """Inside `unshare -n -m`: loopback up, and a /tmp of our own (PX4's lock files live there),
-    with the FMU copied into it (the caller's /tmp is hidden from here on)."""
+    """Inside `unshare -n -m`: loopback up, and a /tmp of our own (see private_tmp_script), with
+    the FMU copied into it."""
     fmu = Path(args.fmu).read_bytes()
     subprocess.run(["ip", "link", "set", "lo", "up"], check=True)
-    subprocess.run(["mount", "-t", "tmpfs", "tmpfs", "/tmp"], check=True)
+    subprocess.run(["bash", "-c", private_tmp_script(visible_paths())], check=True)
     args.fmu = "/tmp/quad.fmu"
     Path(args.fmu).write_bytes(fmu)
 
@@ -635,6 +657,7 @@ def hover_process(args) -> dict:
             g.close()
         for proc in procs:
             stop_process(proc)
+        shutil.rmtree(tmp, ignore_errors=True)
     return result
 
 

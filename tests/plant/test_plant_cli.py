@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from sitl_flight import private_tmp_script, visible_paths
 from test_plant_sitl import SITL, needs_sitl
 
 pytestmark = [needs_sitl, pytest.mark.slow, pytest.mark.sitl]
@@ -24,8 +25,9 @@ def _in_namespace(script: str, timeout: float) -> subprocess.CompletedProcess:
 
 
 def _mavbridge(fmu: Path, *args: str) -> str:
-    # The caller's /tmp disappears under the new one: keep the FMU open across the mount.
-    return (f"exec 3<{shlex.quote(str(fmu))}; mount -t tmpfs tmpfs /tmp; cat <&3 > /tmp/quad.fmu; "
+    # A /tmp of the namespace's own, the checkout and environment still visible; the FMU, perhaps
+    # in the caller's /tmp, is held open across the mount and copied into the new one.
+    return (f"exec 3<{shlex.quote(str(fmu))}; {private_tmp_script(visible_paths())}; cat <&3 > /tmp/quad.fmu; "
             f"{shlex.quote(sys.executable)} -m mavbridge --fmu /tmp/quad.fmu --stats-json /tmp/stats.json "
             + " ".join(shlex.quote(a) for a in args) + "; cat /tmp/stats.json")
 
