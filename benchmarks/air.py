@@ -1,4 +1,4 @@
-"""Cost of the air options (issue 13), measured in one run: `python benchmarks/air.py`.
+"""Cost of the air options, measured in one run: `python benchmarks/air.py`.
 
 Prints, for the plain model and each option on its own and all together:
 - microseconds per internal step of one closed-loop Vehicle (mode 2, EL, RK4; what quad.fmu runs),

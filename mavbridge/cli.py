@@ -203,7 +203,7 @@ def make_parser() -> argparse.ArgumentParser:
                             "px4_paper.params")
     plant.add_argument("--workdir", type=Path, help="with --launch: where the autopilots run (default: a temporary "
                                                     "folder)")
-    # air (issue 13)
+    # air: drag, wind, turbulence, ground effect
     p.add_argument("--wind", type=parse_wind, metavar="N,E,D",
                    help="steady wind: the air's velocity in m/s north, east, down (turns drag on; docs/air.md)")
     p.add_argument("--turbulence", type=parse_turbulence, metavar="SIGMA[,SIGMA_Z]",
@@ -249,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
                             first_instance=args.first_instance, speed=args.speed, step=args.step,
                             home=args.home or PX4_SITL_HOME, tlog=args.tlog, signing_key=args.signing_key,
                             duration=args.duration, formulation=Formulation(args.formulation),
-                            parameters=air_start_values(args.wind, args.turbulence))  # air (issue 13)
+                            parameters=air_start_values(args.wind, args.turbulence))
     try:
         bridge = Bridge(options)
     except (OSError, ValueError) as error:

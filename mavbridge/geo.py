@@ -19,7 +19,7 @@ class Home(NamedTuple):
     alt: float  # m above mean sea level
 
 
-# PX4 SITL's default home (interface.md): quad.fmu's, defined once in its sensor configuration.
+# PX4 SITL's default home (docs/fmu.md): quad.fmu's, defined once in its sensor configuration.
 PX4_SITL_HOME = Home(SensorConfig.home_lat, SensorConfig.home_lon, SensorConfig.home_alt)
 
 

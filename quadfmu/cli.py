@@ -1,6 +1,6 @@
 """The `quadfmu` command: a thin layer over the library (build, run, sweep, cosim).
 
-Exit codes (docs/robustness.md): 0 done (and every check passed), 1 a run failed or a check
+Exit codes, the same for every subcommand: 0 done (and every check passed), 1 a run failed or a check
 did not pass, 2 bad input (a scenario, FMU file, name, number or path; one line says which),
 3 an internal error (one line; a bug to report), 130 interrupted (Ctrl-C).
 """

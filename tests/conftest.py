@@ -67,3 +67,12 @@ def pytest_collection_modifyitems(items):
     """The real-autopilot flights first: they are the longest tests (20-60 s each), so with two
     workers (pytest -n 2, as .ci/run does) they start at once instead of forming the tail."""
     items.sort(key=lambda item: item.get_closest_marker("sitl") is None)
+
+
+def pytest_terminal_summary(terminalreporter):
+    """One line when the real-autopilot flights were skipped, saying how to run them."""
+    skipped = [r for r in terminalreporter.stats.get("skipped", []) if "sitl" in getattr(r, "keywords", {})]
+    if skipped:
+        terminalreporter.write_line(
+            f"{len(skipped)} real-autopilot (SITL) tests skipped: point QUADFMU_SITL at a folder with px4/ (bin/px4, "
+            "etc/) and ardupilot/ (arducopter, params/), with unshare and root (see the README)")

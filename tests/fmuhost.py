@@ -232,7 +232,7 @@ def _columns(names, rows) -> dict:
 DEFAULTS = {
     "mode": 1, **{f"omega{i}": 0.0 for i in range(1, 5)}, "phi_ref": 0.0, "theta_ref": 0.0, "psi_ref": 0.0,
     "thrust_ref": 0.0, "x_ref": 0.0, "y_ref": 0.0, "z_ref": 0.0, **{f"efficiency{i}": 1.0 for i in range(1, 5)},
-    "wind_x": 0.0, "wind_y": 0.0, "wind_z": 0.0,  # air (issue 13)
+    "wind_x": 0.0, "wind_y": 0.0, "wind_z": 0.0,
 }
 
 
@@ -243,7 +243,7 @@ def core_inputs(values: dict) -> Inputs:
                   thrust_ref=float(g["thrust_ref"]),
                   position_ref=(float(g["x_ref"]), float(g["y_ref"]), float(g["z_ref"])),
                   efficiency=tuple(float(g[f"efficiency{i}"]) for i in range(1, 5)),
-                  wind=(float(g["wind_x"]), float(g["wind_y"]), float(g["wind_z"])))  # air (issue 13)
+                  wind=(float(g["wind_x"]), float(g["wind_y"]), float(g["wind_z"])))
 
 
 def core_vehicle(start: dict, start_time: float = 0.0) -> Vehicle:

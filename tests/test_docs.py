@@ -32,3 +32,17 @@ def test_docs_links_resolve_and_the_nav_lists_every_page():
 def test_license_matches_pyproject():
     assert (REPO / "LICENSE").read_text().startswith("MIT License")
     assert 'license = { text = "MIT" }' in (REPO / "pyproject.toml").read_text()
+
+
+def test_the_benchmarks_page_shows_every_benchmark_the_report_runs():
+    import sys
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        from report import BENCHMARKS
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    page = (REPO / "docs" / "benchmarks.md").read_text()
+    shown = re.findall(r"^python benchmarks/(\w+)\.py", page, flags=re.M)
+    assert shown == [*BENCHMARKS, "report"]
+    assert all((REPO / "benchmarks" / f"{name}.py").is_file() for name in BENCHMARKS)

@@ -4,7 +4,7 @@ It owns no sockets and no FMU, and keeps no clock of its own: every call passes 
 time (and optionally a link time for the failsafe timeouts). The bridge feeds it decoded
 messages with `handle`, calls `update` once per FMU step with the FMU's outputs and applies the
 returned inputs and parameter changes, answers those with `parameters_applied`, and sends what
-`take_outgoing` returns. issue 6's mavlink_gateway.fmu reuses it unchanged.
+`take_outgoing` returns. mavlink_gateway.fmu (gateway/) reuses it unchanged.
 """
 
 from __future__ import annotations

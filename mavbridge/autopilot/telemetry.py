@@ -23,7 +23,7 @@ from ..geo import PX4_SITL_HOME, Home, ned_to_geodetic
 from ..wire.dialect import mavlink as M
 from . import modes
 
-# Default rates (Hz), interface.md; 0 = only on request.
+# Default rates (Hz), PX4 SITL's (docs/mavlink.md); 0 = only on request.
 DEFAULT_RATES = {
     "HEARTBEAT": 1.0,
     "ATTITUDE": 50.0,

@@ -1,4 +1,4 @@
-"""Names for the FMU's integer codes. The values are the FMU contract (interface.md): never renumber."""
+"""Names for the FMU's integer codes. The values are the FMU contract (docs/fmu.md): never renumber."""
 
 from __future__ import annotations
 

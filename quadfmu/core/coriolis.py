@@ -1,6 +1,6 @@
 """Rotational Euler-Lagrange terms: J = W^T I W and the appendix Coriolis matrix.
 
-The appendix matrix (Nakano/Luukkonen) is right for the corrected W once read as in physics.md
+The appendix matrix (Nakano/Luukkonen) is right for the corrected W once read as docs/model.md says
 erratum 3: the third row is c31, c32, c33 and c32's duplicated line counts once.
 Arguments are sines and cosines so callers share them.
 """

@@ -1,4 +1,4 @@
-"""Euler-Lagrange equations of motion (paper eq. 34, corrected by physics.md errata 1-4).
+"""Euler-Lagrange equations of motion (paper eq. 34, corrected as docs/model.md lists).
 
 State (12): x y z vx vy vz phi theta psi dphi dtheta dpsi (ENU, ZYX Euler angles).
     xi_ddot  = (B e3 T - m g e3) / m
@@ -8,10 +8,10 @@ The wrench (T, tau_x, tau_y, tau_z) is held constant over a step.
 
 from __future__ import annotations
 
-from .aero import air_enabled, with_air  # air (issue 13)
+from .aero import air_enabled, with_air
 from .backend import SCALAR
 from .coriolis import coriolis_product
-from .frames import rotation_matrix  # air (issue 13)
+from .frames import rotation_matrix
 from .params import Params
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -49,11 +49,11 @@ def make_rhs(p: Params, xm=SCALAR):
         ddps = (sph * w1 + cph * w2) / cth
         return (vx, vy, vz, ax, ay, az, dph, dth, dps, v0 / Ixx + sth * ddps, cph * w1 - sph * w2, ddps)
 
-    # air (issue 13): with drag or ground effect on, rhs takes u = wrench + (wind, sum of rotor speeds)
+    # air: with drag or ground effect on, rhs takes u = wrench + (wind, sum of rotor speeds)
     if air_enabled(p):
         return with_air(rhs, p, _rotation, xm)
     return rhs
 
 
-def _rotation(s, xm=SCALAR):  # air (issue 13)
+def _rotation(s, xm=SCALAR):
     return rotation_matrix(s[6], s[7], s[8], xm)

@@ -8,9 +8,9 @@ State (13): x y z vx vy vz qw qx qy qz p q r (ENU; quaternion body -> inertial; 
 
 from __future__ import annotations
 
-from .aero import air_enabled, with_air  # air (issue 13)
+from .aero import air_enabled, with_air
 from .backend import SCALAR
-from .frames import rotation_from_quaternion  # air (issue 13)
+from .frames import rotation_from_quaternion
 from .params import Params
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "p", "q", "r")
@@ -42,13 +42,13 @@ def make_rhs(p: Params, xm=SCALAR):
             tz / Izz - kz * wp * wq,
         )
 
-    # air (issue 13): with drag or ground effect on, rhs takes u = wrench + (wind, sum of rotor speeds)
+    # air: with drag or ground effect on, rhs takes u = wrench + (wind, sum of rotor speeds)
     if air_enabled(p):
         return with_air(rhs, p, _rotation, xm)
     return rhs
 
 
-def _rotation(s, xm=SCALAR):  # air (issue 13)
+def _rotation(s, xm=SCALAR):
     return rotation_from_quaternion(s[6], s[7], s[8], s[9])
 
 

@@ -1,4 +1,4 @@
-"""Rotations and frame conventions (physics.md): ENU/FLU inside, NED/FRD for MAVLink.
+"""Rotations and frame conventions (docs/model.md): ENU/FLU inside, NED/FRD for MAVLink.
 
 `B = Rz(psi) Ry(theta) Rx(phi)` maps body vectors to inertial ones (paper eq. 4-6).
 `W` maps Euler-angle rates to body rates, Omega = W eta_dot (the corrected erratum 1).

@@ -1,4 +1,4 @@
-"""Model parameters: one validated, immutable record (defaults: interface.md, Luukkonen 2011)."""
+"""Model parameters: one validated, immutable record (defaults: Luukkonen 2011, docs/model.md)."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ class Params:
 
     m: float = 0.468
     g: float = 9.81
-    l: float = 0.225  # noqa: E741 - the paper's and interface.md's name
+    l: float = 0.225  # noqa: E741 - the paper's and the FMU's name
     k: float = 2.98e-6
     b: float = 1.14e-7
     Ixx: float = 4.856e-3
@@ -48,7 +48,7 @@ class Params:
     formulation: int = Formulation.EULER_LAGRANGE
     integrator: int = Integrator.RK4
     ground_contact: bool = False
-    # --- frame and motors (external autopilots, issue 9); the defaults are the paper's ---
+    # --- frame and motors (external autopilots); the defaults are the paper's ---
     frame: int = Frame.PLUS  # the paper's; Frame.X: rotors.py
     spin_direction: int = 1  # 1 = rotors 1 and 3 clockwise seen from above (the paper's), -1 = mirrored
     motor_tau_up: float = 0.0  # s, first-order motor lag while speeding up; 0 = instant
@@ -56,7 +56,7 @@ class Params:
     motor_min: float = 0.0  # mode 3: command below which a rotor makes no thrust (motors.py)
     motor_max: float = 1.0  # mode 3: command giving omega_max
     motor_expo: float = 0.0  # mode 3: thrust curve, 0 = thrust linear in the command (PX4)
-    # air (issue 13): every effect is off at its default, so the paper's results stay bit-identical
+    # air: every effect is off at its default, so the paper's results stay bit-identical
     rotor_drag: float = 0.0  # kg (N s2/m): rotor drag = -rotor_drag * sum(w_i) * body-horizontal airspeed
     drag_area_x: float = 0.0  # m2, C_d A of the body along body x: body drag = -rho/2 |v_a| C_d A v_a
     drag_area_y: float = 0.0  # m2
@@ -131,7 +131,7 @@ def validate(p: Params) -> None:
     validate_air(p)
 
 
-# air (issue 13)
+# air: drag, wind, turbulence, ground effect
 _AIR_NON_NEGATIVE = ("rotor_drag", "drag_area_x", "drag_area_y", "drag_area_z", "air_density",
                      "turbulence_intensity", "turbulence_intensity_z", "rotor_radius", "rotor_height")
 _AIR_POSITIVE = ("turbulence_length", "turbulence_length_z", "turbulence_airspeed")

@@ -1,6 +1,6 @@
 """Rotor model: where the rotors sit, which way they spin, and the wrench their thrust makes.
 
-Plus layout (frame 1, physics.md, the paper's): rotor i at body angle i*90 deg from +x, i.e.
+Plus layout (frame 1, docs/model.md, the paper's): rotor i at body angle i*90 deg from +x, i.e.
 rotor 1 at (0, +l, 0), 2 at (-l, 0, 0), 3 at (0, -l, 0), 4 at (+l, 0, 0).
 X layout (frame 2): the plus layout turned by -45 deg, rotor i at i*90 - 45 deg: 1 front-left,
 2 rear-left, 3 rear-right, 4 front-right, each at distance l from the centre.

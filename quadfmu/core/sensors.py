@@ -40,7 +40,7 @@ HOME_ALT_REASON = f"must be in [{HOME_ALT_RANGE[0]:g}, {HOME_ALT_RANGE[1]:g}] m"
 class SensorConfig:
     """Where home is, the earth field there, and the sensors' noise (1 sigma; 0 = none)."""
 
-    home_lat: float = 47.397742  # deg, PX4 SITL's default home (interface.md)
+    home_lat: float = 47.397742  # deg, PX4 SITL's default home (docs/fmu.md)
     home_lon: float = 8.545594  # deg
     home_alt: float = 488.0  # m above mean sea level
     # Earth field at that home (T, NED): WMM2025 for 2026.0 (test_core_sensors ties it to pygeomag).

@@ -14,7 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import dynamics_el, dynamics_quat
-from .aero import air_enabled  # air (issue 13)
+from .aero import air_enabled
 from .attitude_pid import attitude_control
 from .backend import ARRAY
 from .codes import Formulation, Integrator, Mode
@@ -25,7 +25,7 @@ from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_wrench
 from .states import EULER, EULER_RATES, POSITION, VELOCITY, el_to_quaternion_state, quaternion_to_el_state
-from .turbulence import BatchTurbulence, coefficients, gust, turbulence_enabled  # air (issue 13)
+from .turbulence import BatchTurbulence, coefficients, gust, turbulence_enabled
 from .vehicle import InitialConditions, Inputs, Vehicle
 
 
@@ -113,7 +113,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
     hold = u["mode"] == Mode.POSITION
     any_hold = bool(hold.any())
     t = 0.0
-    air = _batch_air(params, p, u, n)  # air (issue 13)
+    air = _batch_air(params, p, u, n)
     for i in range(steps):
         h = p.h if i < steps - 1 else stop_time - t
         if abs(h - p.h) <= 1e-9 * p.h:
@@ -135,7 +135,7 @@ def simulate_batch(params: Params | list[Params], initial_el: np.ndarray, inputs
             w = [np.where(open_loop, a, b) for a, b in zip(open_speeds, speeds)]
             integral = tuple(np.where(open_loop, a, b) for a, b in zip(integral, new_integral))
         wrench = rotor_wrench(*w, *u["efficiency"], p.k, p.l, p.b, p.frame, p.spin_direction)
-        if air is not None:  # air (issue 13)
+        if air is not None:
             wrench = air(i, wrench, w)
         s = kernel(rhs, s, wrench, h)
         if quaternion:
@@ -164,7 +164,7 @@ def _broadcast_inputs(inputs: dict, n: int) -> dict:
     return out
 
 
-# --- air (issue 13) ---------------------------------------------------------------------------
+# --- air: drag, wind, turbulence, ground effect -----------------------------------------------
 def _batch_air(params: Params | list[Params], p: SimpleNamespace, u: dict, n: int):
     """None with the air off; else f(step, wrench, speeds) -> the air-aware rhs's u (see core.aero)."""
     plist = params if isinstance(params, list) else [params] * n

@@ -1,6 +1,6 @@
 """One closed-loop quadcopter: rotors, controllers, dynamics and integrator stepped together.
 
-This is what the FMU adapter wraps. Modes (interface.md): 0 = rotor speeds from the inputs,
+This is what the FMU adapter wraps. Modes (docs/fmu.md): 0 = rotor speeds from the inputs,
 1 = attitude PID, 2 = position hold, 3 = normalised motor commands from an external autopilot
 (motors.py). The controller samples once per internal step `h` and its rotor speeds are held
 over that step. Before `control_start_time` modes 1 and 2 run open loop. With a motor lag the
@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from . import dynamics_el, dynamics_quat
-from .aero import air_enabled, air_outputs  # air (issue 13)
+from .aero import air_enabled, air_outputs
 from .attitude_pid import attitude_control
 from .backend import SCALAR
 from .codes import Formulation, Integrator, Mode
@@ -43,7 +43,7 @@ from .states import (
     el_to_quaternion_state,
     quaternion_to_el_state,
 )
-from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
+from .turbulence import Turbulence, turbulence_enabled
 
 MODES = tuple(Mode)
 OPEN_LOOP_MODES = (Mode.ROTOR_SPEEDS, Mode.MOTORS)  # the inputs command the rotors directly
@@ -61,7 +61,7 @@ NEAR_POLE = 0.1
 
 @dataclass
 class Inputs:
-    """The FMU's inputs (interface.md), grouped."""
+    """The FMU's inputs (docs/fmu.md), grouped."""
 
     mode: int = Mode.ATTITUDE
     omega: tuple = (0.0, 0.0, 0.0, 0.0)
@@ -70,7 +70,7 @@ class Inputs:
     position_ref: tuple = (0.0, 0.0, 0.0)
     efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
     motors: tuple = (0.0, 0.0, 0.0, 0.0)  # mode 3: normalised commands in [0, 1], clamped there
-    wind: tuple = (0.0, 0.0, 0.0)  # air (issue 13): the air's velocity, ENU (m/s)
+    wind: tuple = (0.0, 0.0, 0.0)  # air: the air's velocity, ENU (m/s)
 
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
@@ -95,7 +95,7 @@ class Inputs:
                 raise InputError(f"efficiency{i + 1}", e, "must be >= 0")
         if self.thrust_ref < 0.0:
             raise InputError("thrust_ref", self.thrust_ref, "must be >= 0 (0 = hold the weight)")
-        # air (issue 13)
+        # air: drag, wind, turbulence, ground effect
         for name, v in zip(("wind_x", "wind_y", "wind_z"), self.wind):
             if not math.isfinite(v):
                 raise InputError(name, v)
@@ -142,7 +142,7 @@ class Vehicle:
                 raise InputError(name + "0", value, "initial value must be finite")
         if not self.quaternion:
             check_euler_regular(initial[7])
-        self.turbulence = None  # air (issue 13)
+        self.turbulence = None
         self._setup_air()
         self.reset()
 
@@ -161,7 +161,7 @@ class Vehicle:
         self.landed = False
         self.held = None  # last controller command ((w1..w4), saturated), held between samples
         self._open_loop = None  # the open-loop command of the current advance() call
-        # air (issue 13)
+        # air: drag, wind, turbulence, ground effect
         self.wind = (0.0, 0.0, 0.0)  # air velocity of the last step: input wind plus gust
         self.gust = (0.0, 0.0, 0.0)  # the turbulence part of it
         if self.turbulence is not None:
@@ -179,7 +179,7 @@ class Vehicle:
             "wrench": list(self.wrench), "landed": self.landed,
             "held": None if self.held is None else [list(self.held[0]), self.held[1]],
             "sensors": self.sensors.snapshot(),
-            # air (issue 13)
+            # air: drag, wind, turbulence, ground effect
             "wind": list(self.wind), "gust": list(self.gust),
             "turbulence": None if self.turbulence is None else self.turbulence.snapshot(),
         }
@@ -198,7 +198,7 @@ class Vehicle:
         held = snap["held"]
         self.held = None if held is None else (tuple(held[0]), held[1])
         self.sensors.restore(snap["sensors"])
-        # air (issue 13)
+        # air: drag, wind, turbulence, ground effect
         self.wind = tuple(snap.get("wind", (0.0, 0.0, 0.0)))
         self.gust = tuple(snap.get("gust", (0.0, 0.0, 0.0)))
         if self.turbulence is not None and snap.get("turbulence") is not None:
@@ -265,7 +265,7 @@ class Vehicle:
         self.params = params
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(params)
-        self._setup_air()  # air (issue 13)
+        self._setup_air()
 
     def _lagged(self) -> bool:
         return self.params.motor_tau_up > 0.0 or self.params.motor_tau_down > 0.0
@@ -307,7 +307,7 @@ class Vehicle:
             wrench = self._wrench(*speeds, inputs)
         self.omega_applied = speeds
         self.wrench = wrench
-        if self.turbulence is not None or self._air:  # air (issue 13): the wind and the rotor speeds too
+        if self.turbulence is not None or self._air:  # air: the wind and the rotor speeds too
             self._air_velocity(inputs)
             wrench = self._rhs_input(wrench)
         s = self.state
@@ -338,7 +338,7 @@ class Vehicle:
             self._ground()
         return bool(saturated)
 
-    # --- air (issue 13) -----------------------------------------------------------------
+    # --- air: drag, wind, turbulence, ground effect -------------------------------------
     def _setup_air(self) -> None:
         p = self.params
         self._air = air_enabled(p)
@@ -400,7 +400,7 @@ class Vehicle:
         return quaternion_to_el_state(self.state) if self.quaternion else self.state
 
     def outputs(self) -> dict:
-        """All of interface.md's outputs for the current state."""
+        """All of the FMU's outputs for the current state."""
         p = self.params
         s = self.state
         if self.quaternion:
@@ -432,7 +432,7 @@ class Vehicle:
 
     def acceleration(self) -> tuple:
         """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
-        a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
+        a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air: drag is felt too
         resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
         return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
 

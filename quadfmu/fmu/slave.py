@@ -1,4 +1,4 @@
-"""The quad.fmu slave: maps interface.md's variables to the physics core's Vehicle, nothing else."""
+"""The quad.fmu slave: maps the variable table (docs/fmu.md) to the physics core's Vehicle, nothing else."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ _NO_VALUE = {"Real": float("nan"), "Boolean": False, "Integer": 0}
 
 
 class QuadSlave(TableSlave):
-    """Quadcopter of Coleman (2022), corrected (physics.md), as an FMI 2.0 Co-Simulation slave."""
+    """Quadcopter of Coleman (2022), corrected (docs/model.md), as an FMI 2.0 Co-Simulation slave."""
 
     VARIABLES = QUAD_VARIABLES
     MODEL_NAME = "quad"
@@ -71,7 +71,7 @@ class QuadSlave(TableSlave):
             position_ref=(g["x_ref"], g["y_ref"], g["z_ref"]),
             efficiency=(g["efficiency1"], g["efficiency2"], g["efficiency3"], g["efficiency4"]),
             motors=(g["motor1"], g["motor2"], g["motor3"], g["motor4"]),
-            wind=(g["wind_x"], g["wind_y"], g["wind_z"]),  # air (issue 13)
+            wind=(g["wind_x"], g["wind_y"], g["wind_z"]),
         )
 
     # --- lifecycle ----------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""FMU variable tables (interface.md), the single source of truth for the slave and the builder.
+"""FMU variable tables (docs/fmu.md), the single source of truth for the slave and the builder.
 
 Value references are the positions in a table, so the slave registers in table order and the
 builder writes modelDescription.xml from the same table.
@@ -49,7 +49,7 @@ UNITS = {
     "1/s2": {"s": -2},
     "1/s3": {"s": -3},
     "deg": {"rad": 1, "factor": 0.017453292519943295},
-    # sensors (issue 9)
+    # sensors
     "T": {"kg": 1, "s": -2, "A": -1},
     "Pa": {"kg": 1, "m": -1, "s": -2},
     "K": {"K": 1},
@@ -59,7 +59,7 @@ UNITS = {
     "rad/s2/sqrt(Hz)": None,
     "m/s2/sqrt(Hz)": None,
     "m/s3/sqrt(Hz)": None,
-    # air (issue 13)
+    # air: drag, wind, turbulence, ground effect
     "m2": {"m": 2},
     "kg/m3": {"kg": 1, "m": -3},
 }
@@ -77,7 +77,7 @@ def _out(name, unit, description, type_="Real"):
     return Var(name, type_, "output", "discrete" if type_ != "Real" else "continuous", unit, None, description)
 
 
-_ENU = (("x", "east"), ("y", "north"), ("z", "up"))  # air (issue 13)
+_ENU = (("x", "east"), ("y", "north"), ("z", "up"))
 
 QUAD_VARIABLES: tuple[Var, ...] = (
     # physical parameters
@@ -124,7 +124,7 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _p("rtol", "1", DEFAULTS.rtol, "RK45 relative tolerance", "fixed"),
     _p("ground_contact", None, DEFAULTS.ground_contact,
        "ground plane at z = 0 (the paper has none)", "fixed", "Boolean"),
-    # --- frame, motors and sensors for external autopilots (issue 9) ---
+    # --- frame, motors and sensors for external autopilots (plant mode) ---
     _p("frame", None, DEFAULTS.frame,
        "rotor layout: 1 = plus (the paper's), 2 = X (rotor i at i*90 - 45 deg)", "fixed", "Integer"),
     _p("spin_direction", None, DEFAULTS.spin_direction,
@@ -208,7 +208,7 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _out("energy", "J", "total mechanical energy (kinetic + potential)"),
     _out("saturated", None, "a rotor command was clamped during the last step", "Boolean"),
     _out("landed", None, "resting on the ground plane", "Boolean"),
-    # sensors (issue 9): body FLU like the rest of the FMU
+    # sensors: body FLU like the rest of the FMU
     _out("acc_x", "m/s2", "accelerometer: specific force along body x (FLU)"),
     _out("acc_y", "m/s2", "accelerometer: specific force along body y"),
     _out("acc_z", "m/s2", "accelerometer: specific force along body z (+g at rest, level)"),
@@ -226,7 +226,7 @@ QUAD_VARIABLES: tuple[Var, ...] = (
     _out("gps_vn", "m/s", "GPS velocity north"),
     _out("gps_ve", "m/s", "GPS velocity east"),
     _out("gps_vd", "m/s", "GPS velocity down"),
-    # air (issue 13): drag, wind, turbulence, ground effect (docs/air.md); each off at its default
+    # air: drag, wind, turbulence, ground effect (docs/air.md); each off at its default
     _p("rotor_drag", "kg", DEFAULTS.rotor_drag,
        "rotor (induced) drag, -rotor_drag * sum(w_i) * body-horizontal airspeed "
        "(linear rotor-drag model, Kai et al. 2017, Faessler et al. 2018); 0 = off"),

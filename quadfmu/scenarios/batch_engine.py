@@ -45,7 +45,7 @@ def _prepare(scenario: Scenario, overrides: dict):
         thrust_ref=float(get("thrust_ref")),
         position_ref=(float(get("x_ref")), float(get("y_ref")), float(get("z_ref"))),
         efficiency=tuple(float(get(f"efficiency{i}")) for i in range(1, 5)),
-        wind=tuple(float(get(f"wind_{a}")) for a in "xyz"),  # air (issue 13)
+        wind=tuple(float(get(f"wind_{a}")) for a in "xyz"),
     )
     inputs.validate()
     return spec, params, initial, inputs, control_start
@@ -100,7 +100,7 @@ def _run_group(scenario: Scenario, members: list) -> dict[int, dict]:
         "thrust_ref": np.array([u.thrust_ref for u in ins], dtype=float),
         "position_ref": np.array([u.position_ref for u in ins], dtype=float).T,
         "efficiency": np.array([u.efficiency for u in ins], dtype=float).T,
-        "wind": np.array([u.wind for u in ins], dtype=float).T,  # air (issue 13)
+        "wind": np.array([u.wind for u in ins], dtype=float).T,
     }
     control_start = np.array([m[2][4] for m in members], dtype=float)
     # fmpy's grid: every output_interval, plus the stop time when it falls between two of them

@@ -3,7 +3,7 @@
 A scenario file (scenarios/NAME.toml) has four tables:
 
     [scenario]      name, description, stop_time, output_interval (s); optional paper
-    [start_values]  FMU parameters (interface.md), e.g. phi0 = -0.8
+    [start_values]  FMU parameters (docs/fmu.md), e.g. phi0 = -0.8
     [inputs]        constant FMU inputs, e.g. mode = 0, omega1 = 684.87; optionally
                     interpolation = "hold" | "linear" and [[inputs.table]] rows
                     (time = ..., plus the same input names in every row)

@@ -1,4 +1,4 @@
-"""Air and ground (issue 13): drag, wind, Dryden turbulence and ground effect against their formulas."""
+"""Air and ground: drag, wind, Dryden turbulence and ground effect against their formulas."""
 
 from __future__ import annotations
 

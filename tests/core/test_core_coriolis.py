@@ -51,7 +51,7 @@ def symbolic():
     eta, eta_dot = sp.Matrix([ph, th, ps]), sp.Matrix([dph, dth, dps])
     W = sp.Matrix([[1, 0, -sp.sin(th)],
                    [0, sp.cos(ph), sp.sin(ph) * sp.cos(th)],
-                   [0, -sp.sin(ph), sp.cos(ph) * sp.cos(th)]])  # physics.md erratum 1
+                   [0, -sp.sin(ph), sp.cos(ph) * sp.cos(th)]])  # the corrected W (docs/model.md)
     J = W.T * sp.diag(Ixx, Iyy, Izz) * W
     J_dot = sp.zeros(3, 3)
     for q, qd in zip(eta, eta_dot):

@@ -1,4 +1,4 @@
-"""The corrected Euler-Lagrange equations agree with quaternion Newton-Euler (physics.md errata 1-4).
+"""The corrected Euler-Lagrange equations agree with quaternion Newton-Euler (docs/model.md's errata).
 
 Pointwise: at random regular states the derivatives agree after converting the state; the Euler
 angle accelerations are compared as body-rate derivatives, Omega_dot = W eta_ddot + W_dot eta_dot.

@@ -1,5 +1,5 @@
 """Typed errors: bad parameters, inputs and initial conditions are refused by name and value
-(the names are interface.md's, so the FMU and the bridge can pass them on)."""
+(the names are the FMU's, so the FMU and the bridge can pass them on)."""
 
 import math
 

@@ -1,5 +1,5 @@
 """ENU/FLU (inside) <-> NED/FRD (MAVLink) conversions: consistent with each other and with the
-physical meaning of the angles (REP-103 / MAVROS mapping, physics.md)."""
+physical meaning of the angles (REP-103 / MAVROS mapping, docs/model.md)."""
 
 import math
 

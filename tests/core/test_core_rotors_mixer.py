@@ -1,6 +1,6 @@
 """Rotor layout, rotor wrench and the corrected mixer (eq. 40, erratum 6), with physical meaning.
 
-Plus layout (physics.md): rotor 1 at (0, +l), 2 at (-l, 0), 3 at (0, -l), 4 at (+l, 0); rotors 1
+Plus layout (docs/model.md): rotor 1 at (0, +l), 2 at (-l, 0), 3 at (0, -l), 4 at (+l, 0); rotors 1
 and 3 spin clockwise seen from above, so their reaction torque on the body is +z.
 """
 

@@ -1,4 +1,4 @@
-"""quad.fmu with the air on (issue 13): the FMU computes what the core computes, wind arrives through
+"""quad.fmu with the air on: the FMU computes what the core computes, wind arrives through
 the inputs wind_x/y/z, gusts are the same whatever the communication step, and the FMU state keeps them."""
 
 from __future__ import annotations

@@ -14,10 +14,10 @@ OUTPUTS = [
     "x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "p", "q", "r",
     "qw", "qx", "qy", "qz", *(f"omega{i}_out" for i in range(1, 5)), "thrust", "tau_x", "tau_y", "tau_z",
     *(f"rotor{i}_{a}" for i in range(1, 5) for a in "xyz"), "energy", "saturated", "landed",
-    # sensors (interface.md, plant mode)
+    # sensors (plant mode)
     "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "mag_x", "mag_y", "mag_z", "baro_pressure",
     "baro_temperature", "gps_lat", "gps_lon", "gps_alt", "gps_vn", "gps_ve", "gps_vd",
-    # air (issue 13)
+    # air: drag, wind, turbulence, ground effect
     "gust_x", "gust_y", "gust_z", "drag_x", "drag_y", "drag_z", "ground_effect_gain",
 ]
 

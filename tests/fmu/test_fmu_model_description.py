@@ -1,4 +1,4 @@
-"""quad.fmu's modelDescription.xml: valid for fmpy, complete, stable, and true to interface.md."""
+"""quad.fmu's modelDescription.xml: valid for fmpy, complete, stable, and true to its contract (docs/fmu.md)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from quadfmu.fmu.build import build_fmu, build_quad, quad_spec
 
 FMPY = str(Path(sys.executable).with_name("fmpy"))
 
-# interface.md, section "FMU": name -> (type, causality, unit, default); unit "1" is the
-# dimensionless unit ("-" in interface.md for a Real), None for Integer/Boolean.
+# The FMU's public variables: name -> (type, causality, unit, default); unit "1" is the
+# dimensionless unit of a Real, None for Integer/Boolean.
 _P, _I, _O = "parameter", "input", "output"
 CONTRACT: dict[str, tuple] = {
     "m": ("Real", _P, "kg", 0.468), "g": ("Real", _P, "m/s2", 9.81), "l": ("Real", _P, "m", 0.225),
@@ -49,7 +49,7 @@ CONTRACT: dict[str, tuple] = {
     **{f"rotor{i}_{a}": ("Real", _O, "m", None) for i in range(1, 5) for a in "xyz"},
     "energy": ("Real", _O, "J", None),
     "saturated": ("Boolean", _O, None, None), "landed": ("Boolean", _O, None, None),
-    # interface.md, "Additions for external autopilots (plant mode)"
+    # plant mode: frame, motors, sensors for external autopilots
     "frame": ("Integer", _P, None, 1), "motor_tau_up": ("Real", _P, "s", 0.0), "motor_tau_down": ("Real", _P, "s", 0.0),
     "sensor_noise": ("Boolean", _P, None, False), "seed": ("Integer", _P, None, 0),
     **{f"motor{i}": ("Real", _I, "1", 0.0) for i in range(1, 5)},
@@ -59,7 +59,7 @@ CONTRACT: dict[str, tuple] = {
     "baro_pressure": ("Real", _O, "Pa", None), "baro_temperature": ("Real", _O, "K", None),
     "gps_lat": ("Real", _O, "deg", None), "gps_lon": ("Real", _O, "deg", None), "gps_alt": ("Real", _O, "m", None),
     **{n: ("Real", _O, "m/s", None) for n in ("gps_vn", "gps_ve", "gps_vd")},
-    # air (issue 13): interface.md "Air", every effect off at its default
+    # air: every effect off at its default
     "rotor_drag": ("Real", _P, "kg", 0.0),
     **{f"drag_area_{a}": ("Real", _P, "m2", 0.0) for a in "xyz"},
     "air_density": ("Real", _P, "kg/m3", 1.225),
@@ -73,9 +73,9 @@ CONTRACT: dict[str, tuple] = {
     "ground_effect_gain": ("Real", _O, "1", None),
 }
 FIXED = {"formulation", "integrator", "h", "rtol", "ground_contact", "frame", "sensor_noise", "seed",
-         "turbulence_seed"}  # the last one: air (issue 13)
+         "turbulence_seed"}
 TUNABLE = {"m", "g", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "kp", "ki", "kd", "control_start_time",
-           "rotor_drag", "drag_area_x", "turbulence_intensity", "rotor_radius"}  # the last four: air (issue 13)
+           "rotor_drag", "drag_area_x", "turbulence_intensity", "rotor_radius"}
 # SI decomposition (kg, m, s, rad exponents) of every unit the contract names.
 SI = {
     "1": {}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "rad": {"rad": 1}, "m/s": {"m": 1, "s": -1},
@@ -84,7 +84,7 @@ SI = {
     "N.m.s2": {"kg": 1, "m": 2}, "kg.m2": {"kg": 1, "m": 2}, "1/s": {"s": -1}, "1/s2": {"s": -2},
     "1/s3": {"s": -3}, "T": {"kg": 1, "s": -2, "A": -1}, "Pa": {"kg": 1, "m": -1, "s": -2}, "K": {"K": 1},
     "deg": {"rad": 1},
-    "m2": {"m": 2}, "kg/m3": {"kg": 1, "m": -3},  # air (issue 13)
+    "m2": {"m": 2}, "kg/m3": {"kg": 1, "m": -3},
 }
 
 
@@ -156,7 +156,7 @@ def test_default_experiment_is_present(md):
 def test_interface_md_names_causalities_units_and_defaults(md):
     found = {sv.get("name"): sv for sv in _variables(md)}
     missing = sorted(set(CONTRACT) - set(found))
-    assert not missing, f"interface.md variables missing from the FMU: {missing}"
+    assert not missing, f"public variables missing from the FMU: {missing}"
     for name, (type_, causality, unit, default) in CONTRACT.items():
         sv = found[name]
         element = sv.find(type_)

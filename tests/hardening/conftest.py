@@ -1,4 +1,4 @@
-"""Fixtures for the hardening tests (issue 12): a quad.fmu instance, a bridge in a thread."""
+"""Fixtures for the hardening tests: a quad.fmu instance, a bridge in a thread."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Class 1 of issue 12: no setting makes unbounded work; sweep --timeout stops a run stuck inside
+"""No setting makes unbounded work; sweep --timeout stops a run stuck inside
 one doStep, for both engines, and records it as failed.
 
 (The FMU's own limit, a million internal steps per doStep, is tested in test_fmi_semantics.py.)

@@ -1,4 +1,4 @@
-"""Class 6 of issue 12: the CLI never shows a traceback; one line names the problem; exit codes
+"""The CLI never shows a traceback; one line names the problem; exit codes
 say what happened (0 ok, 1 run failed or check failed, 2 bad input, 3 internal error, 130 Ctrl-C)."""
 
 from __future__ import annotations

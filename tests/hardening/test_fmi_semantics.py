@@ -1,4 +1,4 @@
-"""Class 2 of issue 12: FMI 2.0 call-sequence and state rules, each refused with a logged reason.
+"""FMI 2.0 call-sequence and state rules, each refused with a logged reason.
 
 pythonfmu 0.7.0 can only return fmi2OK, fmi2Discard (doStep) or fmi2Fatal (any exception; see
 quadfmu/fmu/adapter.py). So a refused doStep answers fmi2Discard, a refused setter or state

@@ -1,4 +1,4 @@
-"""Class 3 of issue 12: memory stays flat under repetition.
+"""Memory stays flat under repetition.
 
 pythonfmu 0.7.0 re-executes an FMU's entry-point script at every fmi2Instantiate and keeps what
 it defines; 2,000 instantiate/free cycles of quad.fmu grew the process by about 53 MB. The

@@ -1,4 +1,4 @@
-"""Class 7 of issue 12: property-based tests (hypothesis) over scenario files, FMU parameters and
+"""Property-based tests (hypothesis) over scenario files, FMU parameters and
 inputs, and MAVLink messages to the bridge. Each has a bounded example count and no deadline
 (machines are shared); none may raise anything but the component's own error, crash, hang, or
 accept nonsense silently.

@@ -1,4 +1,4 @@
-"""mavbridge --wind / --turbulence (issue 13): parsed in NED, handed to quad.fmu in ENU, and the built-in
+"""mavbridge --wind / --turbulence: parsed in NED, handed to quad.fmu in ENU, and the built-in
 autopilot takes off, holds position leaning into the wind, and lands, in lockstep with the real FMU."""
 
 from __future__ import annotations

@@ -62,7 +62,7 @@ def test_tracing_leaves_the_scalar_namespace_as_it_was():
 
 
 def test_a_new_core_term_reaches_the_c(monkeypatch):
-    """A drag force added to the Euler-Lagrange rhs (as issue 13 will) appears in every C
+    """A drag force added to the Euler-Lagrange rhs (as the air model does) appears in every C
     function built on that rhs: the rhs, the four integrators."""
     original = dynamics_el.make_rhs
 

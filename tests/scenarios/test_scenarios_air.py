@@ -1,4 +1,4 @@
-"""The air scenarios (scenarios/air/, issue 13) run through fmpy, show their behaviour, match their stored
+"""The air scenarios (scenarios/air/) run through fmpy, show their behaviour, match their stored
 references, fail their checks with the effect switched off, and the batch sweep over wind agrees with fmpy."""
 
 from __future__ import annotations
