@@ -5,7 +5,7 @@ pointer, the last one handed to `addLoggerProxy`. A ctypes callback that has bee
 collected while still registered there crashes the process at the next message. So this
 module owns two callbacks that live as long as the process (a recorder and fmpy's printer),
 re-points the proxy at the recorder before each use, and `restore_default_logger()` points it
-back at fmpy's printer (tests/fmu/conftest.py does that at the end of the session).
+back at fmpy's printer (tests/conftest.py does that at the end of the session).
 
 Independent of quadfmu.host on purpose: the FMU tests drive the FMU through plain fmpy calls, so
 a bug in the product's hosting code cannot hide (or fake) a bug in the FMU.

@@ -46,3 +46,30 @@ def test_the_benchmarks_page_shows_every_benchmark_the_report_runs():
     shown = re.findall(r"^python benchmarks/(\w+)\.py", page, flags=re.M)
     assert shown == [*BENCHMARKS, "report"]
     assert all((REPO / "benchmarks" / f"{name}.py").is_file() for name in BENCHMARKS)
+
+
+# A repository path as pages and docstrings name them: from a top-level folder to a file.
+NAMED_FILE = re.compile(r"(?<![\w./-])((?:quadfmu|mavbridge|tests|docs|scenarios|benchmarks|examples|\.ci)/"
+                        r"[\w./-]*\w\.(?:py|md|toml|csv|c|h|ssd|params|parm|png|yml|txt))\b")
+
+
+PLACEHOLDERS = ("NAME", "/x.toml")  # patterns a page explains (scenarios/NAME.toml), not files
+
+
+def _docstrings(path: Path) -> str:
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    nodes = [tree, *(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef))]
+    return "\n".join(ast.get_docstring(n) or "" for n in nodes)
+
+
+def test_every_file_a_page_or_docstring_names_exists():
+    texts = {page: page.read_text() for page in [REPO / "README.md", *(REPO / "docs").rglob("*.md")]}
+    for top in ("quadfmu", "mavbridge", "tests", "benchmarks", "examples"):
+        for source in (REPO / top).rglob("*.py"):
+            texts[source] = _docstrings(source)
+    missing = sorted({f"{where.relative_to(REPO)}: {name}" for where, text in texts.items()
+                      for name in NAMED_FILE.findall(text)
+                      if not (REPO / name).exists() and not any(p in name for p in PLACEHOLDERS)})
+    assert missing == []
