@@ -12,6 +12,7 @@ physics of real PX4 and ArduPilot SITL. Laid out by role; imports go down this l
     hosting.py   quad.fmu through fmpy and quadfmu.host: start values, inputs, parameters, steps
     contract.py  what the autopilot and the host exchange (FMU inputs, parameters, verdicts): plain data
     geo.py, air.py, clock.py   home positions, --wind/--turbulence, absolute-deadline pacing
+    tap.py       copies of a vehicle's true state for observers (a view, a recorder), off the loop's path
 
 The plant and the bridge both step quad.fmu through hosting.py; the plant does not import the
 built-in autopilot, and hosting.py imports none of the role packages.

@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 # mavbridge's layers, lowest first: a module may import its own layer and the ones below, never above.
 MAVBRIDGE_LAYERS = (
-    ("mavbridge.contract", "mavbridge.geo", "mavbridge.air", "mavbridge.clock", "mavbridge.wire"),
+    ("mavbridge.contract", "mavbridge.geo", "mavbridge.air", "mavbridge.clock", "mavbridge.tap", "mavbridge.wire"),
     ("mavbridge.hosting",),
     ("mavbridge.autopilot", "mavbridge.plant"),
     ("mavbridge.gateway", "mavbridge.bridge"),
