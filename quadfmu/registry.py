@@ -30,7 +30,6 @@ class FmuKind:
     """One FMU this installation can build."""
 
     model: str  # model identifier; the file is <model>.fmu
-    summary: str
     tag: Callable[[], str]  # build tag: a hash of what the FMU is built from
     build: Callable[[Path], Path]  # writes the FMU to the given .fmu path, returns it
     # why this machine cannot build it ("" if it can), asked before building
@@ -41,8 +40,8 @@ class FmuKind:
         return f"{self.model}.fmu"
 
 
-def _from_spec(spec: Callable[[], FmuSpec], model: str, summary: str) -> FmuKind:
-    return FmuKind(model, summary, tag=lambda: build_tag(spec()), build=lambda dest: build_fmu(spec(), Path(dest)))
+def _from_spec(spec: Callable[[], FmuSpec], model: str) -> FmuKind:
+    return FmuKind(model, tag=lambda: build_tag(spec()), build=lambda dest: build_fmu(spec(), Path(dest)))
 
 
 def _native_unavailable() -> str:
@@ -66,18 +65,17 @@ def _native() -> FmuKind:
 
         return build_native(dest)
 
-    return FmuKind(QUAD_NATIVE, "the model compiled to C (needs a C compiler)", tag, build, _native_unavailable)
+    return FmuKind(QUAD_NATIVE, tag, build, _native_unavailable)
 
 
 def fmu_kinds() -> dict[str, FmuKind]:
     """Every FMU this installation can build: model identifier -> its kind."""
     from importlib.metadata import entry_points
 
-    kinds = {QUAD: _from_spec(quad_spec, QUAD, "the Python model (pythonfmu)"), QUAD_NATIVE: _native()}
+    kinds = {QUAD: _from_spec(quad_spec, QUAD), QUAD_NATIVE: _native()}
     for point in entry_points(group=SPEC_ENTRY_POINTS):
         if point.name not in kinds:
-            kinds[point.name] = _from_spec(lambda point=point: point.load()(), point.name,
-                                           f"declared by {point.value.split(':')[0]}")
+            kinds[point.name] = _from_spec(lambda point=point: point.load()(), point.name)
     return kinds
 
 
