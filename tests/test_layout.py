@@ -79,6 +79,16 @@ def test_roles_that_must_not_meet(package, forbidden):
     assert found == []
 
 
+def test_quadfmu_layers():
+    """The core imports only the core; the FMU builder and cache know no native FMU (the registry does)."""
+    graph = modules("quadfmu")
+    core = [f"{m} -> {i}" for m, imps in graph.items() if m.startswith("quadfmu.core")
+            for i in imps if not i.startswith("quadfmu.core")]
+    fmu = [f"{m} -> {i}" for m, imps in graph.items() if m.startswith("quadfmu.fmu")
+           for i in imps if i.startswith(("quadfmu.native", "quadfmu.registry"))]
+    assert core == [] and fmu == []
+
+
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     """Import circles between modules (strongly connected components of more than one module)."""
     index, low, stack, on_stack, out = {}, {}, [], set(), []
