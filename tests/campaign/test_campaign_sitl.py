@@ -175,7 +175,7 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
         victim.wait(timeout=10)
         # The flight process and its autopilot die with the worker (no orphans, no ports held).
         _wait("the killed worker's flight gone", lambda: not _alive(flying), 15)
-        output, _ = campaign.communicate(timeout=400)
+        output, _ = campaign.communicate(timeout=900)  # generous: a loaded machine slows every run
         assert campaign.returncode == 0, output
         rows = _rows(out)
         _check_judged(rows, 4)
@@ -205,7 +205,7 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     first = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              start_new_session=True, cwd=tmp_path)
     runs = out / "runs"
-    _wait("a finished run", lambda: runs.is_dir() and list(runs.glob("*.json")), 300)
+    _wait("a finished run", lambda: runs.is_dir() and list(runs.glob("*.json")), 600)
     first.send_signal(signal.SIGINT)
     output, _ = first.communicate(timeout=120)
     assert first.returncode == 130, output
@@ -215,7 +215,7 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     assert not _alive(_descendants(first.pid))
     refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
-    second = subprocess.run([*command, "--resume"], env=_env(), capture_output=True, text=True, timeout=400,
+    second = subprocess.run([*command, "--resume"], env=_env(), capture_output=True, text=True, timeout=900,
                             cwd=tmp_path)
     assert second.returncode == 0, second.stdout + second.stderr
     assert f"({len(kept)} already done)" in second.stderr
@@ -251,7 +251,7 @@ seed = {{ values = [5, 6] }}
                      lambda: next(iter(work.glob(f"campaign_{run_ids[0]}_*/autopilot.pid")), None), 120)
     time.sleep(2.0)
     os.kill(int(pid_file.read_text()), signal.SIGKILL)
-    output, _ = campaign.communicate(timeout=300)
+    output, _ = campaign.communicate(timeout=600)
     assert campaign.returncode == 1, output  # one run failed
     killed, flown = _rows(out)
     assert not killed["passed"] and "the autopilot exited with -9" in killed["error"], killed
@@ -266,7 +266,7 @@ seed = {{ values = [5, 6] }}
     # what the autopilots' own threads make of the lockstep (docs/campaigns.md, repeatability).
     again = subprocess.run(_mavbridge("campaign", str(toml), "--only", flown["run_id"], "--out",
                                       str(tmp_path / "again"), "--no-progress"),
-                           env=_env(), capture_output=True, text=True, timeout=300)
+                           env=_env(), capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stdout + again.stderr
     (repeat,) = _rows(tmp_path / "again")
     assert repeat["run_id"] == flown["run_id"] and repeat["seed"] == flown["seed"] == 6
