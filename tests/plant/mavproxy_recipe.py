@@ -33,6 +33,7 @@ from mavbridge.plant.launch import stop_process
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "autopilots.md"
 MASTER = {"px4": "udpin:127.0.0.1:14550", "ardupilot": "tcp:127.0.0.1:5760"}
 AP_GUIDED = 4
+READY = {"px4": "parameters", "ardupilot": "EKF3 IMU0 is using GPS"}
 
 
 def recipe(autopilot: str, page: Path = PAGE) -> list[str]:
@@ -108,7 +109,8 @@ class Session:
 def fly(autopilot: str, commands: list[str], session: Session) -> dict:
     """Type each command, waiting for what it does; returns the heights reached."""
     target, climbed = 2.5, 0.0
-    session.until("parameters downloaded", lambda: session.said("parameters"), 240)
+    ready = READY[autopilot]  # what the page says to wait for before typing
+    session.until(f"MAVProxy printed {ready!r}", lambda: session.said(ready), 400)
     for command in commands:
         words = command.split()
         session.type(command)

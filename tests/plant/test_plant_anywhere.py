@@ -46,7 +46,7 @@ def test_a_flight_runs_from_a_checkout_and_venv_under_tmp_and_leaves_no_folder(q
         env = dict(os.environ, QUADFMU_NETNS="1", QUADFMU_SITL=str(SITL), PYTHONUNBUFFERED="1",
                    PYTHONPATH=str(checkout), TMPDIR=str(scratch))
         cmd = ["unshare", "-n", "-m", str(python), str(checkout / "tests" / "plant" / "sitl_flight.py"),
-               "hover-process", "--autopilot", "ardupilot", "--hover", "5", "--fmu", str(quad_fmu)]
+               "hover-process", "--autopilot", "px4", "--hover", "5", "--fmu", str(quad_fmu)]
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=str(checkout))
         lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
         assert lines, f"no result (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
