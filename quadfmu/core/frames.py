@@ -60,16 +60,16 @@ def check_euler_regular(theta: float, theta_before: float | None = None) -> None
     +-90 deg, where the Euler-Lagrange equations are not defined.
     """
     if theta_before is not None and math.cos(theta_before) * math.cos(theta) <= 0.0:
-        raise SingularityError(
-            f"Euler singularity: theta crossed +-90 deg within one step (from "
-            f"{math.degrees(theta_before):.4f} to {math.degrees(theta):.4f} deg); "
-            f"use formulation 2 (quaternion)"
-        )
+        raise SingularityError(CROSSED_POLE.format(before_deg=math.degrees(theta_before),
+                                                   theta_deg=math.degrees(theta)))
     if abs(math.cos(theta)) < SINGULARITY_COS:
-        raise SingularityError(
-            f"Euler singularity: |cos(theta)| = {abs(math.cos(theta)):.3g} < {SINGULARITY_COS} "
-            f"at theta = {math.degrees(theta):.4f} deg; use formulation 2 (quaternion)"
-        )
+        raise SingularityError(AT_POLE.format(cos=abs(math.cos(theta)), theta_deg=math.degrees(theta)))
+
+
+CROSSED_POLE = ("Euler singularity: theta crossed +-90 deg within one step (from {before_deg:.4f} to "
+                "{theta_deg:.4f} deg); use formulation 2 (quaternion)")
+AT_POLE = (f"Euler singularity: |cos(theta)| = {{cos:.3g}} < {SINGULARITY_COS} at theta = {{theta_deg:.4f}} deg; "
+           "use formulation 2 (quaternion)")
 
 
 def quaternion_from_euler(phi, theta, psi, xm=SCALAR):

@@ -127,7 +127,12 @@ def dopri_kernel(n: int):
     return _compiled("dopri_try", n, "\n".join(src))
 
 
-def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=100000):
+RK45_MAX_STEPS = 100000  # accepted plus rejected tries in one rk45_advance
+RK45_TOO_MANY = "RK45 needed more than {max_steps} steps (stiff or singular)"
+RK45_UNDERFLOW = "RK45 step size underflow (stiff or singular)"
+
+
+def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=RK45_MAX_STEPS):
     """Integrate exactly over `span` with adaptive steps <= h_max; returns (y, next step guess,
     accepted steps, rejected steps). The last step is shortened to land on the end exactly."""
     if atol is None:
@@ -138,7 +143,7 @@ def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=10000
     attempt = dopri_kernel(len(y))
     while span - t > 1e-15 * max(1.0, span):
         if n_ok + n_bad >= max_steps:
-            raise DivergenceError(f"RK45 needed more than {max_steps} steps (stiff or singular)")
+            raise DivergenceError(RK45_TOO_MANY.format(max_steps=max_steps))
         last = h >= span - t
         step = span - t if last else h
         y_new, k7, scale = attempt(f, y, u, step, k1, rtol, atol)
@@ -156,5 +161,5 @@ def rk45_advance(f, y, u, span, h_guess, h_max, rtol, atol=None, max_steps=10000
             n_bad += 1
             h = step * factor
             if h < 1e-14 * max(1.0, span):
-                raise DivergenceError("RK45 step size underflow (stiff or singular)")
+                raise DivergenceError(RK45_UNDERFLOW)
     return y, h, n_ok, n_bad

@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields, replace
 
 from .codes import Formulation, Frame, Integrator
 from .errors import ParameterError
+from .limits import Rule, above, at_least, check, finite
 
 # Below this |cos(theta)| the Euler-Lagrange equations are refused: W is singular at
 # theta = +-90 deg and its inverse grows like 1/cos(theta), so 1e-3 (0.057 deg from the
@@ -89,64 +90,51 @@ class Params:
         return replace(self, **changes)
 
 
-_POSITIVE = ("m", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "h", "rtol", "max_tilt")
-_NON_NEGATIVE = ("g", "kp", "ki", "kd", "i_limit", "kp_xy", "kd_xy", "kp_z", "kd_z", "motor_tau_up",
-                 "motor_tau_down", "motor_min", "motor_expo")
+# Every range a Params field must lie in, in the order checked (core/limits.py). quad_native.fmu's
+# C checks the same table, generated into its header.
+POSITIVE = ("m", "l", "k", "b", "Ixx", "Iyy", "Izz", "omega_max", "h", "rtol", "max_tilt")
+NON_NEGATIVE = ("g", "kp", "ki", "kd", "i_limit", "kp_xy", "kd_xy", "kp_z", "kd_z", "motor_tau_up",
+                "motor_tau_down", "motor_min", "motor_expo")
+AIR_NON_NEGATIVE = ("rotor_drag", "drag_area_x", "drag_area_y", "drag_area_z", "air_density",
+                    "turbulence_intensity", "turbulence_intensity_z", "rotor_radius", "rotor_height")
+AIR_POSITIVE = ("turbulence_length", "turbulence_length_z", "turbulence_airspeed")
+NOT_NUMBERS = ("formulation", "integrator", "ground_contact", "turbulence_seed")  # checked by their own rules
+# Beyond these the numbers describe no quadcopter, and the model flies them in silence into
+# nonsense (m = 1e308 dropped like a stone; rotor_radius = 1e308 made a hover climb).
+PLAUSIBLE_MAX = {"m": (1000.0, "kg"), "l": (10.0, "m"), "g": (100.0, "m/s2"), "rotor_radius": (10.0, "m"),
+                 "rotor_height": (10.0, "m")}
+INERTIA_TOLERANCE = 1e-12  # relative slack of the triangle inequality of the principal moments
+INERTIA_REASON = "inertia violates the triangle inequality"
+MOTOR_RANGE_REASON = "must be in (motor_min = {motor_min}, 1]"
+GROUND_EFFECT_REASON = "ground effect (rotor_radius > 0) needs ground_contact"
+
+
+def _param_rules() -> tuple[Rule, ...]:
+    numbers = tuple(f.name for f in fields(Params) if f.name not in NOT_NUMBERS)
+    return (*finite(*numbers), *above(0.0, *POSITIVE), *at_least(0.0, *NON_NEGATIVE),
+            Rule("formulation", "one_of", tuple(sorted(FORMULATIONS)), f"must be one of {sorted(FORMULATIONS)}"),
+            Rule("integrator", "one_of", tuple(sorted(INTEGRATORS)), f"must be one of {sorted(INTEGRATORS)}"),
+            Rule("max_tilt", "<", math.pi / 2, "must be < pi/2"),
+            Rule("rtol", "<", 1.0, "must be < 1"),
+            Rule("frame", "one_of", tuple(sorted(FRAMES)), f"must be one of {sorted(FRAMES)} (1 = plus, 2 = X)"),
+            Rule("spin_direction", "one_of", (1, -1), "must be 1 or -1"),
+            Rule("motor_expo", "<=", 1.0, "must be in [0, 1]"),
+            *at_least(0.0, *AIR_NON_NEGATIVE), *above(0.0, *AIR_POSITIVE),
+            Rule("turbulence_seed", "integer_in", (0, 2**31), "must be an integer in [0, 2^31)"),
+            *(Rule(name, "<=", high, f"must be <= {high:g} {unit}") for name, (high, unit) in PLAUSIBLE_MAX.items()))
 
 
 def validate(p: Params) -> None:
     """Raise ParameterError naming the first parameter that is out of range."""
-    for f in fields(p):
-        value = getattr(p, f.name)
-        if f.name in ("formulation", "integrator", "ground_contact", "turbulence_seed"):
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ParameterError(f.name, value, "must be a finite number")
-    for name in _POSITIVE:
-        if getattr(p, name) <= 0.0:
-            raise ParameterError(name, getattr(p, name), "must be > 0")
-    for name in _NON_NEGATIVE:
-        if getattr(p, name) < 0.0:
-            raise ParameterError(name, getattr(p, name), "must be >= 0")
-    if p.formulation not in FORMULATIONS:
-        raise ParameterError("formulation", p.formulation, f"must be one of {sorted(FORMULATIONS)}")
-    if p.integrator not in INTEGRATORS:
-        raise ParameterError("integrator", p.integrator, f"must be one of {sorted(INTEGRATORS)}")
-    # A rigid body's principal moments obey the triangle inequality.
+    check(PARAM_RULES, vars(p), ParameterError)
+    # the checks that relate two fields
     i = (p.Ixx, p.Iyy, p.Izz)
-    if any(2.0 * v > sum(i) * (1.0 + 1e-12) for v in i):
-        raise ParameterError("Izz" if p.Izz >= max(i) else "Ixx", i, "inertia violates the triangle inequality")
-    if p.max_tilt >= math.pi / 2:
-        raise ParameterError("max_tilt", p.max_tilt, "must be < pi/2")
-    if p.rtol >= 1.0:
-        raise ParameterError("rtol", p.rtol, "must be < 1")
-    if p.frame not in FRAMES:
-        raise ParameterError("frame", p.frame, f"must be one of {sorted(FRAMES)} (1 = plus, 2 = X)")
-    if p.spin_direction not in (1, -1):
-        raise ParameterError("spin_direction", p.spin_direction, "must be 1 or -1")
+    if any(2.0 * v > sum(i) * (1.0 + INERTIA_TOLERANCE) for v in i):  # a rigid body's principal moments
+        raise ParameterError("Izz" if p.Izz >= max(i) else "Ixx", i, INERTIA_REASON)
     if not p.motor_min < p.motor_max <= 1.0:
-        raise ParameterError("motor_max", p.motor_max, f"must be in (motor_min = {p.motor_min}, 1]")
-    if p.motor_expo > 1.0:
-        raise ParameterError("motor_expo", p.motor_expo, "must be in [0, 1]")
-    validate_air(p)
-
-
-# air (issue 13)
-_AIR_NON_NEGATIVE = ("rotor_drag", "drag_area_x", "drag_area_y", "drag_area_z", "air_density",
-                     "turbulence_intensity", "turbulence_intensity_z", "rotor_radius", "rotor_height")
-_AIR_POSITIVE = ("turbulence_length", "turbulence_length_z", "turbulence_airspeed")
-
-
-def validate_air(p: Params) -> None:
-    """Range checks of the air parameters (drag, turbulence, ground effect)."""
-    for name in _AIR_NON_NEGATIVE:
-        if getattr(p, name) < 0.0:
-            raise ParameterError(name, getattr(p, name), "must be >= 0")
-    for name in _AIR_POSITIVE:
-        if getattr(p, name) <= 0.0:
-            raise ParameterError(name, getattr(p, name), "must be > 0")
-    seed = p.turbulence_seed
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
-        raise ParameterError("turbulence_seed", seed, "must be an integer in [0, 2^31)")
+        raise ParameterError("motor_max", p.motor_max, MOTOR_RANGE_REASON.format(motor_min=p.motor_min))
     if p.rotor_radius > 0.0 and not p.ground_contact:
-        raise ParameterError("rotor_radius", p.rotor_radius, "ground effect (rotor_radius > 0) needs ground_contact")
+        raise ParameterError("rotor_radius", p.rotor_radius, GROUND_EFFECT_REASON)
+
+
+PARAM_RULES = _param_rules()

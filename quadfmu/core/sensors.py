@@ -26,6 +26,7 @@ from dataclasses import dataclass, fields
 import pymap3d
 
 from .errors import ParameterError
+from .limits import Rule, above, at_least, check, finite
 
 # ISA troposphere (ICAO Doc 7488): sea-level pressure and temperature, lapse rate, g0 M / (R L).
 ISA_P0 = 101325.0  # Pa
@@ -64,25 +65,31 @@ class SensorConfig:
     gps_vel_noise: float = 0.02  # m/s per fix, each axis
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("sensor_noise", "seed"):
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f.name, value, "must be a finite number")
-            if f.name not in ("home_lat", "home_lon", "home_alt", "mag_north", "mag_east", "mag_down") and value < 0:
-                raise ParameterError(f.name, value, "must be >= 0")
-        if not -90.0 < self.home_lat < 90.0:
-            raise ParameterError("home_lat", self.home_lat, "must be in (-90, 90) deg")
-        if not -180.0 <= self.home_lon <= 180.0:
-            raise ParameterError("home_lon", self.home_lon, "must be in [-180, 180] deg")
-        # Earth's surface, within the ISA troposphere the barometer models (beyond it the
-        # pressure formula and the WGS-84 conversion return garbage, or NaN, silently).
-        low, high = HOME_ALT_RANGE
-        if not low <= self.home_alt <= high:
-            raise ParameterError("home_alt", self.home_alt, HOME_ALT_REASON)
-        if self.gps_rate <= 0.0:
-            raise ParameterError("gps_rate", self.gps_rate, "must be > 0")
+        check(SENSOR_RULES, vars(self), ParameterError)
+
+
+# Where home and the earth field are may be negative; every other figure is a size or a rate.
+SIGNED = ("home_lat", "home_lon", "home_alt", "mag_north", "mag_east", "mag_down")
+NOT_NUMBERS = ("sensor_noise", "seed")
+
+
+def _sensor_rules() -> tuple[Rule, ...]:
+    rules: list[Rule] = []
+    for f in fields(SensorConfig):
+        if f.name not in NOT_NUMBERS:
+            rules += finite(f.name) + (() if f.name in SIGNED else at_least(0.0, f.name))
+    low, high = HOME_ALT_RANGE
+    # Earth's surface, within the ISA troposphere the barometer models (beyond it the pressure
+    # formula and the WGS-84 conversion return garbage, or NaN, silently).
+    return (*rules, Rule("home_lat", ">", -90.0, "must be in (-90, 90) deg"),
+            Rule("home_lat", "<", 90.0, "must be in (-90, 90) deg"),
+            Rule("home_lon", ">=", -180.0, "must be in [-180, 180] deg"),
+            Rule("home_lon", "<=", 180.0, "must be in [-180, 180] deg"),
+            Rule("home_alt", ">=", low, HOME_ALT_REASON), Rule("home_alt", "<=", high, HOME_ALT_REASON),
+            *above(0.0, "gps_rate"))
+
+
+SENSOR_RULES = _sensor_rules()
 
 
 def earth_field(lat: float, lon: float, alt: float, year: float) -> tuple[float, float, float]:

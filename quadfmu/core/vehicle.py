@@ -29,6 +29,7 @@ from .frames import (
 )
 from .ground import rest_on_ground_el, rest_on_ground_quaternion
 from .integrators import euler_kernel, rk4_kernel, rk45_advance, semi_implicit_euler_step
+from .limits import Rule, at_least, check, finite
 from .motors import lagged_speeds, rotor_speed_for_command
 from .params import Params
 from .position_hold import position_setpoints
@@ -46,17 +47,47 @@ from .states import (
 from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
 
 MODES = tuple(Mode)
+MODE_CODES = tuple(int(m) for m in Mode)
 OPEN_LOOP_MODES = (Mode.ROTOR_SPEEDS, Mode.MOTORS)  # the inputs command the rotors directly
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
 MAX_RATE = 1e4
+NOT_FINITE = "numerical divergence: state is not finite at t = {t:.6g}: {state}"
+BEYOND_BOUNDS = "numerical divergence: position or velocity beyond plausible bounds at t = {t:.6g}"
+RATE_BEYOND = f"numerical divergence: angular rate beyond {MAX_RATE} rad/s at t = {{t:.6g}}"
 # Work one advance() may do (docs/robustness.md): h = 1e-12 would otherwise make a doStep that
 # never returns. A million internal steps is 1,000 s of flight at the default h.
 MAX_SUBSTEPS = 1_000_000
+STEP_SIZE_REASON = "must be finite and >= 0"
+STEP_CAP_REASON = (f"needs more than {MAX_SUBSTEPS} internal steps of h = {{h:g}} s; take smaller communication "
+                   "steps or a larger h")
 # A formulation-1 step that blows up while theta passes within this of +-90 deg (0.1 rad, 5.7 deg)
 # is reported as the gimbal singularity it is, not as a numerical divergence.
 NEAR_POLE = 0.1
+NEAR_POLE_MESSAGE = ("Euler singularity: the Euler-Lagrange equations blew up at theta = {theta_deg:.2f} deg, "
+                     "t = {t:.6g} s ({error}); use formulation 2 (quaternion)")
+INITIAL_REASON = "initial value must be finite"
+# What set_params refuses to change once the vehicle flies.
+FIXED_PARAMS = ("formulation", "integrator", "h", "rtol", "ground_contact", "frame", "spin_direction")
+FIXED_REASON = "is fixed after initialisation"
+# The FMU variables each field of Inputs gathers, in field order.
+INPUT_VARIABLES = {
+    "mode": ("mode",), "omega": ("omega1", "omega2", "omega3", "omega4"),
+    "eta_ref": ("phi_ref", "theta_ref", "psi_ref"), "thrust_ref": ("thrust_ref",),
+    "position_ref": ("x_ref", "y_ref", "z_ref"),
+    "efficiency": ("efficiency1", "efficiency2", "efficiency3", "efficiency4"),
+    "motors": ("motor1", "motor2", "motor3", "motor4"), "wind": ("wind_x", "wind_y", "wind_z"),
+}
+INPUT_RULES = (
+    Rule("mode", "one_of", MODE_CODES, f"must be one of {MODE_CODES}"),
+    *finite(*INPUT_VARIABLES["omega"], *INPUT_VARIABLES["eta_ref"], *INPUT_VARIABLES["position_ref"],
+            *INPUT_VARIABLES["efficiency"], *INPUT_VARIABLES["motors"], "thrust_ref"),
+    *(Rule(name, ">=", 0.0, "rotor speed commands must be >= 0") for name in INPUT_VARIABLES["omega"]),
+    *at_least(0.0, *INPUT_VARIABLES["efficiency"]),
+    Rule("thrust_ref", ">=", 0.0, "must be >= 0 (0 = hold the weight)"),
+    *finite(*INPUT_VARIABLES["wind"]),
+)
 
 
 @dataclass
@@ -72,33 +103,16 @@ class Inputs:
     motors: tuple = (0.0, 0.0, 0.0, 0.0)  # mode 3: normalised commands in [0, 1], clamped there
     wind: tuple = (0.0, 0.0, 0.0)  # air (issue 13): the air's velocity, ENU (m/s)
 
+    def values(self) -> dict:
+        """{FMU variable name: value} of every input (INPUT_VARIABLES)."""
+        out = {"mode": self.mode, "thrust_ref": self.thrust_ref}
+        for field_name in ("omega", "eta_ref", "position_ref", "efficiency", "motors", "wind"):
+            out.update(zip(INPUT_VARIABLES[field_name], getattr(self, field_name)))
+        return out
+
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
-        if self.mode not in MODES:
-            raise InputError("mode", self.mode, f"must be one of {MODES}")
-        named = (
-            *zip(("omega1", "omega2", "omega3", "omega4"), self.omega),
-            *zip(("phi_ref", "theta_ref", "psi_ref"), self.eta_ref),
-            *zip(("x_ref", "y_ref", "z_ref"), self.position_ref),
-            *zip(("efficiency1", "efficiency2", "efficiency3", "efficiency4"), self.efficiency),
-            *zip(("motor1", "motor2", "motor3", "motor4"), self.motors),
-            ("thrust_ref", self.thrust_ref),
-        )
-        for name, v in named:
-            if not math.isfinite(v):
-                raise InputError(name, v)
-        for i, w in enumerate(self.omega):
-            if w < 0.0:
-                raise InputError(f"omega{i + 1}", w, "rotor speed commands must be >= 0")
-        for i, e in enumerate(self.efficiency):
-            if e < 0.0:
-                raise InputError(f"efficiency{i + 1}", e, "must be >= 0")
-        if self.thrust_ref < 0.0:
-            raise InputError("thrust_ref", self.thrust_ref, "must be >= 0 (0 = hold the weight)")
-        # air (issue 13)
-        for name, v in zip(("wind_x", "wind_y", "wind_z"), self.wind):
-            if not math.isfinite(v):
-                raise InputError(name, v)
+        check(INPUT_RULES, self.values(), InputError)
 
 
 @dataclass
@@ -139,7 +153,7 @@ class Vehicle:
         initial = self.initial.el_state()
         for name, value in zip(dynamics_el.STATE_NAMES, initial):
             if not math.isfinite(value):
-                raise InputError(name + "0", value, "initial value must be finite")
+                raise InputError(name + "0", value, INITIAL_REASON)
         if not self.quaternion:
             check_euler_regular(initial[7])
         self.turbulence = None  # air (issue 13)
@@ -212,10 +226,9 @@ class Vehicle:
         was before the call.
         """
         if not (math.isfinite(duration) and duration >= 0.0):
-            raise InputError("step size", duration, "must be finite and >= 0")
+            raise InputError("step size", duration, STEP_SIZE_REASON)
         if duration > MAX_SUBSTEPS * self.params.h:
-            raise InputError("step size", duration, f"needs more than {MAX_SUBSTEPS} internal steps of "
-                             f"h = {self.params.h:g} s; take smaller communication steps or a larger h")
+            raise InputError("step size", duration, STEP_CAP_REASON.format(h=self.params.h))
         inputs.validate()
         before = self.snapshot()
         try:
@@ -258,10 +271,9 @@ class Vehicle:
 
     def set_params(self, params: Params) -> None:
         """Change tunable parameters mid-run; the state is kept."""
-        fixed = ("formulation", "integrator", "h", "rtol", "ground_contact", "frame", "spin_direction")
-        for name in fixed:
+        for name in FIXED_PARAMS:
             if getattr(params, name) != getattr(self.params, name):
-                raise InputError(name, getattr(params, name), "is fixed after initialisation")
+                raise InputError(name, getattr(params, name), FIXED_REASON)
         self.params = params
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(params)
@@ -271,19 +283,7 @@ class Vehicle:
         return self.params.motor_tau_up > 0.0 or self.params.motor_tau_down > 0.0
 
     def _open_loop_speeds(self, inputs: Inputs) -> tuple:
-        """Commanded rotor speeds and saturation of modes 0 and 3 (and of 1, 2 before the controller starts)."""
-        p = self.params
-        if inputs.mode == Mode.MOTORS:
-            speeds = tuple(rotor_speed_for_command(c, p.omega_max, p.motor_min, p.motor_max, p.motor_expo)
-                           for c in inputs.motors)
-            # (c < 0) | (c > 1), not a chained comparison: the same for the finite commands validate()
-            # lets through, and it traces into C (quadfmu.native)
-            c1, c2, c3, c4 = inputs.motors
-            return speeds, (c1 < 0.0) | (c1 > 1.0) | (c2 < 0.0) | (c2 > 1.0) | (c3 < 0.0) | (c3 > 1.0) | (c4 < 0.0) | (
-                c4 > 1.0)
-        w1, w2, w3, w4 = inputs.omega
-        w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
-        return (w1, w2, w3, w4), saturated
+        return open_loop_speeds(self.params, inputs)
 
     def _substep(self, inputs: Inputs, h: float) -> bool:
         p = self.params
@@ -327,10 +327,8 @@ class Vehicle:
                 # that is the gimbal singularity, whatever the numbers look like.
                 theta, reach = self.state[7], abs(self.state[10]) * h
                 if abs(math.remainder(theta - 0.5 * math.pi, math.pi)) - reach < NEAR_POLE:
-                    raise SingularityError(
-                        f"Euler singularity: the Euler-Lagrange equations blew up at theta = "
-                        f"{math.degrees(theta):.2f} deg, t = {self.t:.6g} s ({error}); use formulation 2 (quaternion)"
-                    ) from None
+                    raise SingularityError(NEAR_POLE_MESSAGE.format(theta_deg=math.degrees(theta), t=self.t,
+                                                                    error=error)) from None
                 raise
             check_euler_regular(s[7], self.state[7])
         self.state = s
@@ -363,9 +361,7 @@ class Vehicle:
         return self.wind
 
     def _wrench(self, w1, w2, w3, w4, inputs: Inputs) -> tuple:
-        p = self.params
-        e1, e2, e3, e4 = inputs.efficiency
-        return rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b, p.frame, p.spin_direction)
+        return applied_wrench(self.params, (w1, w2, w3, w4), inputs.efficiency)
 
     def _control(self, inputs: Inputs, h: float):
         p = self.params
@@ -386,13 +382,12 @@ class Vehicle:
     def _check(self, s: tuple | None = None) -> None:
         s = self.state if s is None else s
         if not all(math.isfinite(v) for v in s):
-            raise DivergenceError(f"numerical divergence: state is not finite at t = {self.t:.6g}: {s}")
+            raise DivergenceError(NOT_FINITE.format(t=self.t, state=s))
         if max(abs(v) for v in s[POSITION]) > MAX_POSITION or max(abs(v) for v in s[VELOCITY]) > MAX_SPEED:
-            raise DivergenceError(f"numerical divergence: position or velocity beyond plausible bounds at "
-                                  f"t = {self.t:.6g}")
+            raise DivergenceError(BEYOND_BOUNDS.format(t=self.t))
         rates = s[BODY_RATES] if self.quaternion else s[EULER_RATES]
         if max(abs(v) for v in rates) > MAX_RATE:
-            raise DivergenceError(f"numerical divergence: angular rate beyond {MAX_RATE} rad/s at t = {self.t:.6g}")
+            raise DivergenceError(RATE_BEYOND.format(t=self.t))
 
     # --- views --------------------------------------------------------------------------
     def euler_state(self) -> tuple:
@@ -435,6 +430,28 @@ class Vehicle:
         a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
         resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
         return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
+
+
+def open_loop_speeds(p: Params, inputs: Inputs) -> tuple:
+    """Commanded rotor speeds and saturation of modes 0 and 3 (and of 1, 2 before the controller starts)."""
+    if inputs.mode == Mode.MOTORS:
+        speeds = tuple(rotor_speed_for_command(c, p.omega_max, p.motor_min, p.motor_max, p.motor_expo)
+                       for c in inputs.motors)
+        # (c < 0) | (c > 1), not a chained comparison: the same for the finite commands validate()
+        # lets through, and it traces into C (quadfmu.native)
+        c1, c2, c3, c4 = inputs.motors
+        return speeds, (c1 < 0.0) | (c1 > 1.0) | (c2 < 0.0) | (c2 > 1.0) | (c3 < 0.0) | (c3 > 1.0) | (c4 < 0.0) | (
+            c4 > 1.0)
+    w1, w2, w3, w4 = inputs.omega
+    w1, w2, w3, w4, saturated = clamp_rotor_speeds(w1, w2, w3, w4, p.omega_max)
+    return (w1, w2, w3, w4), saturated
+
+
+def applied_wrench(p: Params, speeds, efficiency) -> tuple:
+    """(T, tau_x, tau_y, tau_z) of the rotors at `speeds`, each giving `efficiency` of its thrust."""
+    w1, w2, w3, w4 = speeds
+    e1, e2, e3, e4 = efficiency
+    return rotor_wrench(w1, w2, w3, w4, e1, e2, e3, e4, p.k, p.l, p.b, p.frame, p.spin_direction)
 
 
 def total_energy(p: Params, velocity, rates, z) -> float:

@@ -25,6 +25,8 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from ..core import cosim
+
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 # What an output without a start value reads as until the model computes it (None would raise
 # in the getters' type conversion, an error logged with its traceback at every read).
@@ -212,11 +214,7 @@ class TableSlave(Fmi2Slave):
             return
         start = float(start_time or 0.0)
         stop = None if stop_time is None else float(stop_time)
-        self.experiment_fault = ""
-        if not math.isfinite(start):
-            self.experiment_fault = f"start time {start} is not finite"
-        elif stop is not None and not stop >= start:
-            self.experiment_fault = f"stop time {stop:g} is before the start time {start:g}"
+        self.experiment_fault = cosim.experiment_refusal(start, stop)
         if self.experiment_fault:
             self.log_error(f"fmi2SetupExperiment refused: {self.experiment_fault}")
             return
@@ -243,7 +241,7 @@ class TableSlave(Fmi2Slave):
     def do_step(self, current_time, step_size):
         why = self.step_refusal(current_time, step_size)
         if why:
-            self.log_error(f"fmi2DoStep({current_time:.9g}, {step_size:.9g}) refused: {why}")
+            self.log_error(cosim.STEP_REFUSED.format(t=current_time, dt=step_size, why=why))
             return False
         ok = self.step(current_time, step_size)
         if ok:
@@ -253,17 +251,10 @@ class TableSlave(Fmi2Slave):
     def step_refusal(self, t: float, dt: float) -> str:
         """Why a doStep from `t` by `dt` breaks FMI's rules here ("" if it does not)."""
         if self.phase == TERMINATED:
-            return "the instance is terminated (fmi2Reset or a new instance first)"
+            return cosim.TERMINATED
         if self.phase != STEPPING:
-            return "the instance is not initialised (fmi2ExitInitializationMode first)"
-        if self.experiment_fault:
-            return self.experiment_fault
-        slack = 1e-9 * max(1.0, abs(self.time), abs(dt))
-        if not math.isfinite(t) or abs(t - self.time) > slack:
-            return f"the communication point does not continue from the last one, t = {self.time:.9g}"
-        if self.stop_time is not None and math.isfinite(dt) and t + dt > self.stop_time + slack:
-            return f"the step ends after the stop time {self.stop_time:.9g} set by fmi2SetupExperiment"
-        return ""
+            return cosim.NOT_INITIALISED
+        return self.experiment_fault or cosim.step_refusal(self.time, t, dt, self.stop_time)
 
     @guarded(None)
     def terminate(self):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle
+from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle, cosim
 from ..core.sensors import SensorConfig
 from .adapter import TableSlave
 from .variables import INITIAL_NAMES, QUAD_VARIABLES
@@ -82,7 +82,7 @@ class QuadSlave(TableSlave):
             self.fault = ""
         except QuadError as error:
             self.vehicle = None
-            self.fault = f"invalid model setup: {error}"
+            self.fault = cosim.SETUP_FAULT.format(error=error)
             self.log_error(self.fault)
 
     def step(self, current_time: float, step_size: float) -> bool:
@@ -93,7 +93,7 @@ class QuadSlave(TableSlave):
             try:
                 self.vehicle.set_params(self._params())
             except QuadError as error:
-                self.log_error(f"rejected parameter change: {error}")
+                self.log_error(cosim.PARAMETER_CHANGE.format(error=error))
                 for name in _PARAM_NAMES:  # keep the parameters the model still runs with
                     self.values[name] = getattr(self.vehicle.params, name)
                 self.params_dirty = False
@@ -103,7 +103,7 @@ class QuadSlave(TableSlave):
         try:
             self.vehicle.advance(self._inputs(), step_size)
         except QuadError as error:
-            self.log_error(f"doStep at t = {current_time:.6g}: {error}")
+            self.log_error(cosim.STEP_FAILED.format(t=current_time, error=error))
             return False
         finally:
             self.cache = None
