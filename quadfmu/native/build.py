@@ -32,7 +32,7 @@ MODEL_IDENTIFIER = "quad_native"
 HAND_WRITTEN = Path(__file__).resolve().parent / "c"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 # the SourceFiles, in compilation order
-C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "fmi2_quad.c")
+C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "cosim.c", "fmi2_quad.c")
 # C99 without GNU extensions and no contraction: no a*b+c becomes a fused multiply-add, so the C
 # rounds exactly as Python does. -fno-math-errno changes no result (libm still computes every
 # value; sqrt becomes the instruction), it only drops errno bookkeeping.
@@ -125,9 +125,11 @@ def documentation() -> str:
             "position hold; the same variables and results as quad.fmu. The formulas in sources/quad_model.c are "
             "generated from quadfmu's Python core; needs libm only. Rebuild for another platform from sources/ "
             "(C99, the files listed in modelDescription.xml's SourceFiles; keep -ffp-contract=off).</p>"
-            f"<p>Statuses: an invalid setup is fmi2Error at fmi2ExitInitializationMode; a step that cannot be taken "
-            f"(bad input, Euler singularity, divergence) is fmi2Discard with the state unchanged; every reason is "
-            f"logged (category logStatusError).</p><h2>Variables</h2>{variables_table(QUAD_VARIABLES)}</body></html>")
+            "<p>Statuses: an invalid setup is fmi2Error at fmi2ExitInitializationMode; a doStep that breaks the call "
+            "rules (not from the last communication point, past the stop time) is fmi2Error; a step that cannot be "
+            "taken (bad input, more than 1,000,000 internal steps, Euler singularity, divergence) is fmi2Discard "
+            "with the state unchanged; every reason is logged (category logStatusError).</p>"
+            f"<h2>Variables</h2>{variables_table(QUAD_VARIABLES)}</body></html>")
 
 
 def build_native(dest: Path | str = f"{MODEL_IDENTIFIER}.fmu") -> Path:

@@ -7,14 +7,12 @@ written with Python's repr, the shortest text that parses back to the same doubl
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from .c_expr import expression, literal, operand
 from .tracer import TRUTH, Graph, Sym
 
-_INFIX = {"add": "+", "sub": "-", "mul": "*", "div": "/", "lt": "<", "le": "<=", "gt": ">", "ge": ">=",
-          "eq": "==", "ne": "!=", "or": "|", "and": "&"}
-
+__all__ = ["Argument", "c_function", "c_prototype", "literal", "reachable"]
 
 @dataclass(frozen=True)
 class Argument:
@@ -32,47 +30,6 @@ class Argument:
         if output:
             return f"double *{self.name}"
         return f"double {self.name}" if self.size == 1 else f"const double *{self.name}"
-
-
-def literal(value: object) -> str:
-    if isinstance(value, bool):
-        return "1" if value else "0"
-    v = float(value)
-    if math.isnan(v):
-        return "NAN"
-    if math.isinf(v):
-        return "INFINITY" if v > 0 else "(-INFINITY)"
-    text = repr(v)
-    return f"({text})" if text.startswith("-") else text
-
-
-def _operand(sym: Sym, names: dict[int, str] | None = None) -> str:
-    if sym.op == "const":
-        return literal(sym.value)
-    if sym.op == "var":
-        return str(sym.value)
-    return names[sym.id] if names else f"t{sym.id}"
-
-
-def _expression(sym: Sym, operand) -> str:
-    """The C of one node, its arguments written by `operand`."""
-    a = [operand(x) for x in sym.args]
-    if sym.op in _INFIX:
-        return f"{a[0]} {_INFIX[sym.op]} {a[1]}"
-    if sym.op == "neg":
-        return f"-{a[0]}"
-    if sym.op == "call":
-        return f"{sym.value}({', '.join(a)})"
-    if sym.op == "where":
-        return f"{a[0]} ? {a[1]} : {a[2]}"
-    raise ValueError(f"no C for node {sym.op}")
-
-
-def inline(sym: Sym) -> str:
-    """One C expression for a value (no temporaries): the text a dispatcher tests."""
-    if sym.op in ("const", "var"):
-        return _operand(sym)
-    return f"({_expression(sym, inline)})"
 
 
 def reachable(results: list[Sym]) -> list[Sym]:
@@ -106,12 +63,12 @@ def c_function(name: str, doc: str, arguments: list[Argument], results: list[Arg
     names = {s.id: f"t{i}" for i, s in enumerate(nodes)}
     for s in nodes:
         ctype = "int" if s.kind == TRUTH else "double"
-        lines.append(f"    const {ctype} {names[s.id]} = {_expression(s, lambda x: _operand(x, names))};")
+        lines.append(f"    const {ctype} {names[s.id]} = {expression(s, lambda x: operand(x, names))};")
     k = 0
     for r in results:
         for i in range(r.size):
             s = syms[k]
-            text = _operand(s, names)
+            text = operand(s, names)
             if s.kind == TRUTH:
                 text = f"({text} ? 1.0 : 0.0)"
             lines.append(f"    {r.name}[{i}] = {text};")

@@ -7,14 +7,15 @@ never restated here: every entry calls the core, on symbolic values. The integra
 the traced rhs, so one C function holds a whole RK4 step with the stages' common
 subexpressions shared.
 
-The tables (variables with value references and start values, the Params struct, parameter
-range lists, divergence limits) are generated from quadfmu/fmu/variables.py, core/params.py
-and core/vehicle.py, so the C never restates a number the Python defines.
+The tables (variables with value references and start values, the Params and Inputs structs,
+every range rule of params.py, sensors.py and vehicle.py, the enums of codes.py, the limits and
+every message the core and the co-simulation rules of core/cosim.py give) are generated from
+quadfmu/fmu/variables.py and the core, so the C never restates a number or a word the Python
+defines.
 """
 
 from __future__ import annotations
 
-import inspect
 import json
 import math
 import types
@@ -24,15 +25,17 @@ from types import SimpleNamespace
 
 import pymap3d
 
-from ..core import aero, dynamics_el, dynamics_quat, integrators, motors, params, turbulence, vehicle
+from ..core import aero, cosim, dynamics_el, dynamics_quat, frames, integrators, motors, params, turbulence, vehicle
 from ..core.attitude_pid import attitude_control
-from ..core.codes import Mode
+from ..core.codes import Formulation, Frame, Integrator, Mode
 from ..core.ground import rest_on_ground_el, rest_on_ground_quaternion
+from ..core.limits import FINITE, OPS, Rule, printf_template
 from ..core.params import Params
 from ..core.position_hold import position_setpoints
 from ..core.rotors import clamp_rotor_speeds
-from ..core.sensors import HOME_ALT_RANGE, HOME_ALT_REASON, SensorConfig, SensorModel
+from ..core.sensors import SENSOR_RULES, SensorConfig, SensorModel
 from ..core.states import el_to_quaternion_state, quaternion_to_el_state
+from ..core.vehicle import Inputs
 from ..fmu.variables import INITIAL_NAMES, QUAD_VARIABLES
 from .emit_c import Argument, c_function, c_prototype, literal
 from .tracer import Graph, SelectorBranch, TracingError, maximum, minimum, tracing
@@ -48,11 +51,6 @@ SENSOR_STATE = (("accel_bias", 3), ("gyro_bias", 3), ("imu_noise", 6), ("baro_no
                 ("gps", 6))
 N_SENSOR_STATE = sum(n for _, n in SENSOR_STATE)
 
-
-# SensorConfig.__post_init__'s checks: finite, and >= 0 except where home is and its field
-SENSOR_FINITE = tuple(f.name for f in fields(SensorConfig) if f.name not in ("sensor_noise", "seed"))
-SENSOR_NON_NEGATIVE = tuple(n for n in SENSOR_FINITE if n not in ("home_lat", "home_lon", "home_alt", "mag_north",
-                                                                   "mag_east", "mag_down"))
 WGS84 = pymap3d.Ellipsoid.from_name("wgs84")  # what sensors.gps_position converts on
 
 
@@ -254,18 +252,17 @@ def traced_functions() -> list[Traced]:
                lambda p, s: quaternion_to_el_state(s)),
         Traced("quad_clamp_rotor_speeds", "rotors.clamp_rotor_speeds to [0, omega_max]", (Argument("omega", 4),),
                (speeds, sat), lambda p, w: clamp_rotor_speeds(*w, p.omega_max)),
-        Traced("quad_rotor_wrench", "Vehicle._wrench (rotors.rotor_wrench): (T, tau) from speeds and efficiencies",
+        Traced("quad_rotor_wrench", "vehicle.applied_wrench (rotors.rotor_wrench): (T, tau) from speeds, efficiencies",
                (Argument("omega", 4), Argument("efficiency", 4)), (WRENCH,),
-               lambda p, w, e: vehicle.Vehicle._wrench(SimpleNamespace(params=p), *w, SimpleNamespace(efficiency=e))),
+               lambda p, w, e: vehicle.applied_wrench(p, w, e)),
         Traced("quad_attitude_control", "attitude_pid.attitude_control: one controller sample",
                (Argument("eta", 3), Argument("eta_dot", 3), Argument("eta_ref", 3), Argument("thrust_ref"),
                 Argument("integral", 3), Argument("h")),
                (speeds, sat, Argument("integral_out", 3), Argument("wrench_command", 4)),
                lambda p, eta, deta, ref, thrust, integral, h: attitude_control(eta, deta, ref, thrust, integral, p, h)),
-        Traced("quad_motor_speeds", "Vehicle._open_loop_speeds in mode 3 (motors.rotor_speed_for_command)",
+        Traced("quad_motor_speeds", "vehicle.open_loop_speeds in mode 3 (motors.rotor_speed_for_command)",
                (Argument("motors", 4),), (speeds, sat),
-               lambda p, c: vehicle.Vehicle._open_loop_speeds(SimpleNamespace(params=p),
-                                                              SimpleNamespace(mode=Mode.MOTORS, motors=c))),
+               lambda p, c: vehicle.open_loop_speeds(p, SimpleNamespace(mode=Mode.MOTORS, motors=c))),
         Traced("quad_lagged_speeds", "motors.lagged_speeds: first-order motor lag over h",
                (Argument("omega", 4), Argument("command", 4), Argument("h")), (speeds,),
                lambda p, w, c, h: motors.lagged_speeds(w, c, h, p.motor_tau_up, p.motor_tau_down)),
@@ -297,8 +294,59 @@ def _param_ctype(f) -> str:
     return "double" if f.type in ("float", float) else "int"
 
 
+# Every message of the core and the co-simulation rules the C gives: C macro -> str.format template
+# (printf_template: `{t:.6g}` is `%.6g`, a bare `{x}` is `%s`, Python's repr of x).
+MESSAGES = {
+    "QUAD_FINITE_REASON": FINITE,
+    "QUAD_INERTIA_REASON": params.INERTIA_REASON, "QUAD_MOTOR_RANGE_REASON": params.MOTOR_RANGE_REASON,
+    "QUAD_GROUND_EFFECT_REASON": params.GROUND_EFFECT_REASON,
+    "QUAD_INITIAL_REASON": vehicle.INITIAL_REASON, "QUAD_FIXED_REASON": vehicle.FIXED_REASON,
+    "QUAD_STEP_SIZE_REASON": vehicle.STEP_SIZE_REASON, "QUAD_STEP_CAP_REASON": vehicle.STEP_CAP_REASON,
+    "QUAD_NOT_FINITE": vehicle.NOT_FINITE, "QUAD_BEYOND_BOUNDS": vehicle.BEYOND_BOUNDS,
+    "QUAD_RATE_BEYOND": vehicle.RATE_BEYOND, "QUAD_NEAR_POLE_MESSAGE": vehicle.NEAR_POLE_MESSAGE,
+    "QUAD_CROSSED_POLE": frames.CROSSED_POLE, "QUAD_AT_POLE": frames.AT_POLE,
+    "QUAD_RK45_TOO_MANY": integrators.RK45_TOO_MANY.format(max_steps=integrators.RK45_MAX_STEPS),
+    "QUAD_RK45_UNDERFLOW": integrators.RK45_UNDERFLOW,
+    "QUAD_START_NOT_FINITE": cosim.START_NOT_FINITE, "QUAD_STOP_BEFORE_START": cosim.STOP_BEFORE_START,
+    "QUAD_NOT_CONTINUING": cosim.NOT_CONTINUING, "QUAD_AFTER_STOP": cosim.AFTER_STOP,
+    "QUAD_NOT_INITIALISED": cosim.NOT_INITIALISED, "QUAD_TERMINATED": cosim.TERMINATED,
+    "QUAD_SETUP_FAULT": cosim.SETUP_FAULT, "QUAD_PARAMETER_CHANGE": cosim.PARAMETER_CHANGE,
+    "QUAD_STEP_FAILED": cosim.STEP_FAILED, "QUAD_STEP_REFUSED": cosim.STEP_REFUSED,
+}
+CODES = {"QuadMode": (Mode, "QUAD_MODE"), "QuadFormulation": (Formulation, "QUAD_FORMULATION"),
+         "QuadFrame": (Frame, "QUAD_FRAME"), "QuadIntegrator": (Integrator, "QUAD_INTEGRATOR")}
+RULE_TABLES = {"QUAD_PARAM_RULES": params.PARAM_RULES, "QUAD_SENSOR_RULES": SENSOR_RULES,
+               "QUAD_INPUT_RULES": vehicle.INPUT_RULES}
+MAX_BOUNDS = 4  # values of a one_of rule the C table holds
+
+
+def message_macros() -> list[str]:
+    lines = []
+    for name, template in MESSAGES.items():
+        text, fields_ = printf_template(template)
+        lines.append(f"#define {name} {json.dumps(text)}" + (f" /* {', '.join(fields_)} */" if fields_ else ""))
+    return lines
+
+
+def code_enums() -> list[str]:
+    """The integer codes of core/codes.py as C enums: QUAD_MODE_POSITION = 2 and so on."""
+    return [f"typedef enum {{ {', '.join(f'{prefix}_{m.name} = {int(m)}' for m in enum)} }} {c_name};"
+            for c_name, (enum, prefix) in CODES.items()]
+
+
+def inputs_struct() -> list[str]:
+    """QuadInputs: the fields of core.vehicle.Inputs, a double per FMU variable (mode an int)."""
+    lines = ["typedef struct {"]
+    for f in fields(Inputs):
+        names = vehicle.INPUT_VARIABLES[f.name]
+        ctype = "int" if f.name == "mode" else "double"
+        lines.append(f"    {ctype} {f.name}{f'[{len(names)}]' if f.type == 'tuple' else ''};")
+    return [*lines, "} QuadInputs;"]
+
+
 def header(funcs: list[Traced]) -> str:
-    """quad_model.h: value references, the Params struct, limits, generated prototypes."""
+    """quad_model.h: value references, the Params and Inputs structs, codes, rules, limits,
+    messages, generated prototypes."""
     lines = ["/* Generated by quadfmu.native (from quadfmu/core and quadfmu/fmu/variables.py): do not edit. */",
              "#ifndef QUAD_MODEL_H", "#define QUAD_MODEL_H", "",
              f"#define QUAD_N_VARIABLES {len(QUAD_VARIABLES)}",
@@ -306,44 +354,58 @@ def header(funcs: list[Traced]) -> str:
     lines += [f"#define VR_{_c_ident(v.name)} {i}" for i, v in enumerate(QUAD_VARIABLES)]
     lines += ["", "typedef struct {"]
     lines += [f"    {_param_ctype(f)} {f.name};" for f in param_fields()]
-    lines += ["} QuadParams;", "",
+    lines += ["} QuadParams;", "", *inputs_struct(), "", *code_enums(), "",
               "typedef enum { QUAD_REAL, QUAD_INTEGER, QUAD_BOOLEAN, QUAD_STRING } QuadType;",
               "typedef enum { QUAD_PARAMETER, QUAD_INPUT, QUAD_OUTPUT } QuadCausality;",
               "typedef struct { const char *name; QuadType type; QuadCausality causality; int fixed; double start; }"
-              " QuadVariable;", "",
+              " QuadVariable;",
+              "/* core/limits.py's Rule: the variable `vr` must pass `op` against bound[0] (one_of: any of the",
+              " * n_bound values; integer_in: [bound[0], bound[1])), else it is refused with `reason`. */",
+              "typedef enum { " + ", ".join(f"QUAD_RULE_{_rule_op(op)}" for op in OPS) + " } QuadRuleOp;",
+              f"typedef struct {{ int vr; QuadRuleOp op; int n_bound; double bound[{MAX_BOUNDS}]; "
+              "const char *reason; }"
+              " QuadRule;", "",
               "extern const QuadVariable QUAD_VARIABLES[QUAD_N_VARIABLES];",
               "extern const int QUAD_OUTPUT_VRS[QUAD_N_OUTPUTS];",
               "extern const int QUAD_INITIAL_VRS[12];",
-              "extern const int QUAD_POSITIVE_VRS[];", "extern const int QUAD_N_POSITIVE;",
-              "extern const int QUAD_NON_NEGATIVE_VRS[];", "extern const int QUAD_N_NON_NEGATIVE;",
-              "extern const int QUAD_FINITE_VRS[];", "extern const int QUAD_N_FINITE;",
-              "extern const int QUAD_AIR_POSITIVE_VRS[];", "extern const int QUAD_N_AIR_POSITIVE;",
-              "extern const int QUAD_AIR_NON_NEGATIVE_VRS[];", "extern const int QUAD_N_AIR_NON_NEGATIVE;",
-              "extern const int QUAD_SENSOR_FINITE_VRS[];", "extern const int QUAD_N_SENSOR_FINITE;",
-              "extern const int QUAD_SENSOR_NON_NEGATIVE_VRS[];", "extern const int QUAD_N_SENSOR_NON_NEGATIVE;",
+              *(f"extern const QuadRule {name}[]; extern const int QUAD_N_{name[5:]};" for name in RULE_TABLES),
+              "extern const int QUAD_FIXED_VRS[]; extern const int QUAD_N_FIXED;",
               "void quad_keep_sensor_config(const QuadParams *from, QuadParams *to);",
-              "extern const int QUAD_MODES[];", "extern const int QUAD_N_MODES;",
               "void quad_params_from_values(const double *values, QuadParams *p);",
-              "void quad_values_from_params(const QuadParams *p, double *values);", "",
+              "void quad_values_from_params(const QuadParams *p, double *values);",
+              "void quad_inputs_from_values(const double *values, QuadInputs *in);",
+              "void quad_values_from_inputs(const QuadInputs *in, double *values);", "",
               f"#define QUAD_PI {literal(math.pi)}",
               f"#define QUAD_SINGULARITY_COS {literal(params.SINGULARITY_COS)}",
+              f"#define QUAD_NEAR_POLE {literal(vehicle.NEAR_POLE)}",
               f"#define QUAD_MAX_POSITION {literal(vehicle.MAX_POSITION)}",
               f"#define QUAD_MAX_SPEED {literal(vehicle.MAX_SPEED)}",
               f"#define QUAD_MAX_RATE {literal(vehicle.MAX_RATE)}",
-              f"#define QUAD_HOME_ALT_MIN {literal(HOME_ALT_RANGE[0])}",
-              f"#define QUAD_HOME_ALT_MAX {literal(HOME_ALT_RANGE[1])}",
-              f"#define QUAD_HOME_ALT_REASON {json.dumps(HOME_ALT_REASON)}",
-              f"#define QUAD_N_FORMULATIONS {len(params.FORMULATIONS)}",
-              f"#define QUAD_N_INTEGRATORS {len(params.INTEGRATORS)}",
-              f"#define QUAD_RK45_MAX_STEPS {_default(integrators.rk45_advance, 'max_steps')}",
+              f"#define QUAD_MAX_SUBSTEPS {literal(float(vehicle.MAX_SUBSTEPS))}",
+              f"#define QUAD_INERTIA_TOLERANCE {literal(params.INERTIA_TOLERANCE)}",
+              f"#define QUAD_COSIM_SLACK {literal(cosim.SLACK)}",
+              f"#define QUAD_RK45_MAX_STEPS {integrators.RK45_MAX_STEPS}",
               f"#define QUAD_N_SENSOR_STATE {N_SENSOR_STATE}",
               f"#define QUAD_TURBULENCE_BLOCK {turbulence.BLOCK}",
               f"#define QUAD_TURBULENCE_NOISE_PER_STEP {turbulence.NOISE_PER_STEP}",
               f"#define QUAD_WGS84_A {literal(WGS84.semimajor_axis)}",
-              f"#define QUAD_WGS84_B {literal(WGS84.semiminor_axis)}", ""]
+              f"#define QUAD_WGS84_B {literal(WGS84.semiminor_axis)}", "", *message_macros(), ""]
     lines += [f.prototype() for f in funcs]
     lines += ["", "#endif", ""]
     return "\n".join(lines)
+
+
+def _rule_op(op: str) -> str:
+    return {">": "GT", ">=": "GE", "<": "LT", "<=": "LE"}.get(op, op.upper())
+
+
+def _rule_row(rule: Rule, vr: dict[str, int]) -> str:
+    bounds = rule.bound if isinstance(rule.bound, tuple) else (rule.bound,)
+    if len(bounds) > MAX_BOUNDS:
+        raise TracingError(f"rule on {rule.name}: {len(bounds)} values, the C table holds {MAX_BOUNDS}")
+    values = ", ".join(literal(float(b)) for b in bounds)
+    return f"    {{VR_{_c_ident(rule.name)}, QUAD_RULE_{_rule_op(rule.op)}, {len(bounds)}, {{{values}}}, " \
+           f"{json.dumps(rule.reason)}}},"
 
 
 _TYPES = {"Real": "QUAD_REAL", "Integer": "QUAD_INTEGER", "Boolean": "QUAD_BOOLEAN", "String": "QUAD_STRING"}
@@ -369,17 +431,19 @@ def tables() -> str:
     lines.append("};")
     lines.append("const int QUAD_OUTPUT_VRS[QUAD_N_OUTPUTS] = {" + ", ".join(str(vr[n]) for n in OUTPUT_NAMES) + "};")
     lines.append("const int QUAD_INITIAL_VRS[12] = {" + ", ".join(str(vr[n]) for n in INITIAL_NAMES) + "};")
-    for c_name, names in (("POSITIVE", params._POSITIVE), ("NON_NEGATIVE", params._NON_NEGATIVE),
-                          ("AIR_POSITIVE", params._AIR_POSITIVE), ("AIR_NON_NEGATIVE", params._AIR_NON_NEGATIVE),
-                          ("SENSOR_FINITE", SENSOR_FINITE), ("SENSOR_NON_NEGATIVE", SENSOR_NON_NEGATIVE)):
-        lines.append(f"const int QUAD_{c_name}_VRS[] = {{" + ", ".join(str(vr[n]) for n in names) + "};")
-        lines.append(f"const int QUAD_N_{c_name} = {len(names)};")
-    finite = [f.name for f in fields(Params)
-              if f.name not in ("formulation", "integrator", "ground_contact", "turbulence_seed")]
-    lines.append("const int QUAD_FINITE_VRS[] = {" + ", ".join(str(vr[n]) for n in finite) + "};")
-    lines.append(f"const int QUAD_N_FINITE = {len(finite)};")
-    lines.append("const int QUAD_MODES[] = {" + ", ".join(str(m) for m in vehicle.MODES) + "};")
-    lines.append(f"const int QUAD_N_MODES = {len(vehicle.MODES)};")
+    for name, rules in RULE_TABLES.items():
+        missing = [r.name for r in rules if r.name not in vr]
+        if missing:
+            raise TracingError(f"{name}: rules on {missing}, which are no FMU variables")
+        lines += [f"const QuadRule {name}[] = {{", *(_rule_row(r, vr) for r in rules), "};",
+                  f"const int QUAD_N_{name[5:]} = {len(rules)};"]
+    lines.append("const int QUAD_FIXED_VRS[] = {" + ", ".join(str(vr[n]) for n in vehicle.FIXED_PARAMS) + "};")
+    lines.append(f"const int QUAD_N_FIXED = {len(vehicle.FIXED_PARAMS)};")
+    lines += ["void quad_inputs_from_values(const double *values, QuadInputs *in)", "{"]
+    lines += _input_copies("in->{field}{index} = {cast}values[VR_{name}];")
+    lines += ["}", "void quad_values_from_inputs(const QuadInputs *in, double *values)", "{"]
+    lines += _input_copies("values[VR_{name}] = in->{field}{index};", cast=False)
+    lines.append("}")
     lines.append("void quad_params_from_values(const double *values, QuadParams *p)")
     lines.append("{")
     for f in param_fields():
@@ -399,8 +463,15 @@ def tables() -> str:
     return "\n".join(lines) + "\n"
 
 
-def _default(fn, name: str):
-    return inspect.signature(fn).parameters[name].default
+def _input_copies(pattern: str, cast: bool = True) -> list[str]:
+    lines = []
+    for f in fields(Inputs):
+        names = vehicle.INPUT_VARIABLES[f.name]
+        for i, name in enumerate(names):
+            index = f"[{i}]" if f.type == "tuple" else ""
+            lines.append("    " + pattern.format(field=f.name, index=index, name=_c_ident(name),
+                                                 cast="(int)" if cast and f.name == "mode" else ""))
+    return lines
 
 
 def model_source(funcs: list[Traced]) -> tuple[str, dict[str, int]]:

@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from types import SimpleNamespace
 
 from ..core import backend
+from .c_expr import inline
 
 REAL, TRUTH = "real", "truth"
 
@@ -169,8 +170,6 @@ class Sym:
         if inputs and inputs <= set(self.graph.selectors):
             raise SelectorBranch(tuple(sorted(self.graph.selectors[i] for i in inputs)))
         if inputs and self.kind == TRUTH and all(i.startswith("p->") for i in inputs):
-            from .emit_c import inline
-
             text = inline(self)
             if text in self.graph.conditions:
                 return self.graph.conditions[text]

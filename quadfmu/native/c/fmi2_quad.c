@@ -5,7 +5,10 @@
  * Booleans are exact in a double). Statuses (docs/native.md):
  *   fmi2Error   a call that cannot be honoured: an unknown value reference or wrong type, an
  *               output or (after initialisation) a fixed parameter set, a call in the wrong
- *               state, an invalid setup at fmi2ExitInitializationMode (and every doStep after);
+ *               state, a doStep that breaks the co-simulation rules (core/cosim.py: it does not
+ *               continue from the last communication point, or ends after the stop time), an
+ *               invalid setup at fmi2ExitInitializationMode (and every doStep after), a
+ *               serialized state that is not a valid one of this build;
  *   fmi2Discard doStep could not advance (non-finite or out-of-range input, rejected parameter
  *               change, Euler singularity, divergence): the state is as before the call.
  * Every error or discard logs its reason (category logStatusError), whatever loggingOn says. */
@@ -15,8 +18,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
+#include "cosim.h"
 #include "quad_guid.h"
-#include "vehicle.h"
 
 #define STATE_MAGIC 0x71756164u /* "quad" */
 
@@ -28,7 +31,7 @@ typedef struct {
     char guid[64];
     Phase phase;
     double values[QUAD_N_VARIABLES];
-    double start_time;
+    QuadClock clock;
     int has_vehicle, params_dirty;
     QuadVehicle vehicle;
     char fault[QUAD_MESSAGE_SIZE + 32];
@@ -68,7 +71,7 @@ static QuadResult build_vehicle(const Saved *s, QuadVehicle *v, char *message)
     double initial[12];
     quad_params_from_values(s->values, &p);
     for (int i = 0; i < 12; ++i) initial[i] = s->values[QUAD_INITIAL_VRS[i]];
-    return quad_vehicle_init(v, &p, initial, s->values[VR_control_start_time], s->start_time, message);
+    return quad_vehicle_init(v, &p, initial, s->values[VR_control_start_time], s->clock.start_time, message);
 }
 
 /* Outputs are computed when read, from the vehicle (before initialisation: from the start values). */
@@ -90,19 +93,6 @@ static void refresh_outputs(Instance *m)
         m->s.values[vr] = ok ? out[i] : (QUAD_VARIABLES[vr].type == QUAD_REAL ? NAN : 0.0);
     }
     m->outputs_valid = 1;
-}
-
-static QuadInputs inputs_of(const double *v)
-{
-    QuadInputs in = {(int)v[VR_mode],
-                     {v[VR_omega1], v[VR_omega2], v[VR_omega3], v[VR_omega4]},
-                     {v[VR_phi_ref], v[VR_theta_ref], v[VR_psi_ref]},
-                     v[VR_thrust_ref],
-                     {v[VR_x_ref], v[VR_y_ref], v[VR_z_ref]},
-                     {v[VR_efficiency1], v[VR_efficiency2], v[VR_efficiency3], v[VR_efficiency4]},
-                     {v[VR_motor1], v[VR_motor2], v[VR_motor3], v[VR_motor4]},
-                     {v[VR_wind_x], v[VR_wind_y], v[VR_wind_z]}};
-    return in;
 }
 
 static const char *type_name(QuadType t)
@@ -185,6 +175,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     m->s.size = (unsigned)sizeof(Saved);
     snprintf(m->s.guid, sizeof m->s.guid, "%s", QUAD_GUID);
     m->s.phase = INSTANTIATED;
+    quad_clock_reset(&m->s.clock);
     start_values(m);
     return m;
 }
@@ -201,11 +192,13 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     Instance *m = (Instance *)c;
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)toleranceDefined; (void)tolerance;
     if (!m) return fmi2Error;
-    if (m->s.phase != INSTANTIATED) return ERROR(m, "fmi2SetupExperiment: only right after instantiation or reset");
-    m->s.start_time = startTime;
+    if (m->s.phase != INSTANTIATED)
+        return ERROR(m, "fmi2SetupExperiment refused: only allowed before fmi2EnterInitializationMode");
     m->outputs_valid = 0;
+    if (!quad_clock_setup(&m->s.clock, startTime, stopTimeDefined != fmi2False, stopTime))
+        return ERROR(m, "fmi2SetupExperiment refused: %s", m->s.clock.fault);
     return fmi2OK;
 }
 
@@ -224,11 +217,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     if (!m) return fmi2Error;
     if (m->s.phase != INITIALISATION) return ERROR(m, "fmi2ExitInitializationMode: not in initialisation mode");
     m->s.phase = STEPPING;
+    m->s.clock.time = m->s.clock.start_time;
     m->outputs_valid = 0;
     char message[QUAD_MESSAGE_SIZE];
     if (build_vehicle(&m->s, &m->s.vehicle, message) != QUAD_OK) {
         m->s.has_vehicle = 0;
-        snprintf(m->s.fault, sizeof m->s.fault, "invalid model setup: %s", message);
+        snprintf(m->s.fault, sizeof m->s.fault, QUAD_SETUP_FAULT, message);
         return ERROR(m, "%s", m->s.fault);
     }
     m->s.has_vehicle = 1;
@@ -249,7 +243,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     Instance *m = (Instance *)c;
     if (!m) return fmi2Error;
     m->s.phase = INSTANTIATED;
-    m->s.start_time = 0.0;
+    quad_clock_reset(&m->s.clock);
     m->s.has_vehicle = 0;
     m->s.params_dirty = 0;
     m->s.fault[0] = '\0';
@@ -323,7 +317,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     char message[QUAD_MESSAGE_SIZE];
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!m) return fmi2Error;
-    if (m->s.phase != STEPPING) return ERROR(m, "fmi2DoStep: not in step mode (call fmi2ExitInitializationMode)");
+    const double t = currentCommunicationPoint, dt = communicationStepSize;
+    if (m->s.phase == TERMINATED) return ERROR(m, QUAD_STEP_REFUSED, t, dt, QUAD_TERMINATED);
+    if (m->s.phase != STEPPING) return ERROR(m, QUAD_STEP_REFUSED, t, dt, QUAD_NOT_INITIALISED);
+    if (quad_step_refused(&m->s.clock, t, dt, message)) return ERROR(m, QUAD_STEP_REFUSED, t, dt, message);
     if (!m->s.has_vehicle) return ERROR(m, "%s", m->s.fault[0] ? m->s.fault : "doStep without a valid model");
     QuadVehicle *v = &m->s.vehicle;
     if (m->s.params_dirty) {
@@ -332,14 +329,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         m->s.params_dirty = 0;
         if (quad_vehicle_set_params(v, &p, message) != QUAD_OK) {
             quad_values_from_params(&v->p, m->s.values); /* keep the parameters the model still runs with */
-            return DISCARD(m, "rejected parameter change: %s", message);
+            return DISCARD(m, QUAD_PARAMETER_CHANGE, message);
         }
         v->control_start_time = m->s.values[VR_control_start_time];
     }
-    const QuadInputs in = inputs_of(m->s.values);
-    const QuadResult r = quad_vehicle_advance(v, &in, communicationStepSize, message);
+    QuadInputs in;
+    quad_inputs_from_values(m->s.values, &in);
+    const QuadResult r = quad_vehicle_advance(v, &in, dt, message);
     m->outputs_valid = 0;
-    if (r != QUAD_OK) return DISCARD(m, "doStep at t = %.6g: %s", currentCommunicationPoint, message);
+    if (r != QUAD_OK) return DISCARD(m, QUAD_STEP_FAILED, t, message);
+    m->s.clock.time = t + dt;
     return fmi2OK;
 }
 
@@ -392,7 +391,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
 {
     Instance *m = (Instance *)c;
     if (m && s == fmi2LastSuccessfulTime && value) {
-        *value = m->s.has_vehicle ? m->s.vehicle.s.t : m->s.start_time;
+        *value = m->s.has_vehicle ? m->s.vehicle.s.t : m->s.clock.start_time;
         return fmi2OK;
     }
     return no_status(c, "fmi2GetRealStatus");
@@ -431,8 +430,38 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 
 static fmi2Status check_saved(Instance *m, const Saved *saved, const char *call)
 {
-    if (saved->magic != STATE_MAGIC || saved->size != sizeof(Saved) || strcmp(saved->guid, QUAD_GUID))
+    if (saved->magic != STATE_MAGIC || saved->size != sizeof(Saved) ||
+        !quad_terminated_text(saved->guid, sizeof saved->guid) || strcmp(saved->guid, QUAD_GUID))
         return ERROR(m, "%s: not a state of this build of quad_native (GUID %s)", call, QUAD_GUID);
+    return fmi2OK;
+}
+
+/* A state from bytes is untrusted input: every field is checked before it is used, and the
+ * vehicle is rebuilt from the saved parameters (quad_vehicle_restore). */
+static fmi2Status check_bytes(Instance *m, Saved *probe)
+{
+    char message[QUAD_MESSAGE_SIZE];
+    const char *call = "fmi2DeSerializeFMUstate";
+    if (check_saved(m, probe, call) != fmi2OK) return fmi2Error;
+    if (probe->phase != INSTANTIATED && probe->phase != INITIALISATION && probe->phase != STEPPING &&
+        probe->phase != TERMINATED)
+        return ERROR(m, "%s: the state's phase %d is none of this FMU's", call, (int)probe->phase);
+    if (!quad_terminated_text(probe->fault, sizeof probe->fault))
+        return ERROR(m, "%s: the state's fault text is not terminated", call);
+    if ((probe->has_vehicle != 0 && probe->has_vehicle != 1) || (probe->params_dirty != 0 && probe->params_dirty != 1))
+        return ERROR(m, "%s: the state's flags are neither 0 nor 1", call);
+    if (probe->has_vehicle && probe->phase != STEPPING && probe->phase != TERMINATED)
+        return ERROR(m, "%s: the state has a vehicle before initialisation", call);
+    if (quad_check_values(probe->values, message) || quad_clock_check(&probe->clock, message))
+        return ERROR(m, "%s: %s", call, message);
+    if (probe->has_vehicle) {
+        QuadVehicle checked;
+        if (quad_vehicle_restore(&checked, &probe->vehicle, message) != QUAD_OK)
+            return ERROR(m, "%s: the saved vehicle is not valid: %s", call, message);
+        probe->vehicle = checked;
+    } else {
+        memset(&probe->vehicle, 0, sizeof probe->vehicle);
+    }
     return fmi2OK;
 }
 
@@ -482,7 +511,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     if (!bytes || !state || size != sizeof(Saved))
         return ERROR(m, "fmi2DeSerializeFMUstate: %zu bytes; a state of this build has %zu", size, sizeof(Saved));
     memcpy(&probe, bytes, sizeof probe);
-    if (check_saved(m, &probe, "fmi2DeSerializeFMUstate") != fmi2OK) return fmi2Error;
+    if (check_bytes(m, &probe) != fmi2OK) return fmi2Error;
     Saved *saved = *state ? (Saved *)*state : (Saved *)malloc(sizeof *saved);
     if (!saved) return ERROR(m, "fmi2DeSerializeFMUstate: out of memory");
     *saved = probe;

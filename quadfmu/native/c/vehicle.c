@@ -49,92 +49,88 @@ void quad_repr(double x, char *text, size_t size)
 static double py_min(double a, double b) { return b < a ? b : a; }
 static double py_max(double a, double b) { return b > a ? b : a; }
 
-/* --- parameters and initial values --------------------------------------------------------- */
-static QuadResult parameter_error(char *message, int vr, double value, const char *reason)
+/* --- rules (core/limits.py), parameters and initial values ------------------------------------ */
+static void value_text(int vr, double value, char *text, size_t size)
+{
+    /* as Python's repr of the value the core holds: a float, an int or a bool */
+    if (QUAD_VARIABLES[vr].type == QUAD_REAL) quad_repr(value, text, size);
+    else if (QUAD_VARIABLES[vr].type == QUAD_BOOLEAN) snprintf(text, size, "%s", value != 0.0 ? "True" : "False");
+    else snprintf(text, size, "%d", (int)value);
+}
+
+static QuadResult variable_error(char *message, QuadResult code, int vr, double value, const char *reason)
 {
     char text[40];
-    if (QUAD_VARIABLES[vr].type == QUAD_REAL) quad_repr(value, text, sizeof text);
-    else snprintf(text, sizeof text, "%d", (int)value);
-    return fail(message, QUAD_PARAMETER_ERROR, "parameter %s=%s: %s", QUAD_VARIABLES[vr].name, text, reason);
+    value_text(vr, value, text, sizeof text);
+    return fail(message, code, "%s %s=%s: %s", code == QUAD_PARAMETER_ERROR ? "parameter" : "input",
+                QUAD_VARIABLES[vr].name, text, reason);
+}
+
+static QuadResult parameter_error(char *message, int vr, double value, const char *reason)
+{
+    return variable_error(message, QUAD_PARAMETER_ERROR, vr, value, reason);
+}
+
+static int rule_holds(const QuadRule *rule, double v)
+{
+    switch (rule->op) {
+    case QUAD_RULE_FINITE: return isfinite(v);
+    case QUAD_RULE_GT: return v > rule->bound[0];
+    case QUAD_RULE_GE: return v >= rule->bound[0];
+    case QUAD_RULE_LT: return v < rule->bound[0];
+    case QUAD_RULE_LE: return v <= rule->bound[0];
+    case QUAD_RULE_ONE_OF:
+        for (int i = 0; i < rule->n_bound; ++i)
+            if (v == rule->bound[i]) return 1;
+        return 0;
+    case QUAD_RULE_INTEGER_IN: return v == floor(v) && rule->bound[0] <= v && v < rule->bound[1];
+    }
+    return 0;
+}
+
+/* limits.check: the first rule of the table that `values` (by value reference) break */
+static QuadResult check_rules(const QuadRule *rules, int n, const double *values, QuadResult code, char *message)
+{
+    for (int i = 0; i < n; ++i)
+        if (!rule_holds(&rules[i], values[rules[i].vr]))
+            return variable_error(message, code, rules[i].vr, values[rules[i].vr], rules[i].reason);
+    return QUAD_OK;
 }
 
 QuadResult quad_validate_params(const QuadParams *p, char *message)
 {
     double values[QUAD_N_VARIABLES];
     quad_values_from_params(p, values);
-    for (int i = 0; i < QUAD_N_FINITE; ++i)
-        if (!isfinite(values[QUAD_FINITE_VRS[i]]))
-            return parameter_error(message, QUAD_FINITE_VRS[i], values[QUAD_FINITE_VRS[i]], "must be a finite number");
-    for (int i = 0; i < QUAD_N_POSITIVE; ++i)
-        if (values[QUAD_POSITIVE_VRS[i]] <= 0.0)
-            return parameter_error(message, QUAD_POSITIVE_VRS[i], values[QUAD_POSITIVE_VRS[i]], "must be > 0");
-    for (int i = 0; i < QUAD_N_NON_NEGATIVE; ++i)
-        if (values[QUAD_NON_NEGATIVE_VRS[i]] < 0.0)
-            return parameter_error(message, QUAD_NON_NEGATIVE_VRS[i], values[QUAD_NON_NEGATIVE_VRS[i]], "must be >= 0");
-    if (p->formulation < 1 || p->formulation > QUAD_N_FORMULATIONS)
-        return parameter_error(message, VR_formulation, p->formulation, "must be one of [1, 2]");
-    if (p->integrator < 1 || p->integrator > QUAD_N_INTEGRATORS)
-        return parameter_error(message, VR_integrator, p->integrator, "must be one of [1, 2, 3, 4]");
-    /* a rigid body's principal moments obey the triangle inequality */
+    QuadResult r = check_rules(QUAD_PARAM_RULES, QUAD_N_PARAM_RULES, values, QUAD_PARAMETER_ERROR, message);
+    if (r) return r;
+    /* params.validate's checks that relate two fields */
     double inertia[3] = {p->Ixx, p->Iyy, p->Izz}, sum = p->Ixx + p->Iyy + p->Izz;
     for (int i = 0; i < 3; ++i) {
-        if (2.0 * inertia[i] > sum * (1.0 + 1e-12)) {
+        if (2.0 * inertia[i] > sum * (1.0 + QUAD_INERTIA_TOLERANCE)) {
             double largest = py_max(py_max(p->Ixx, p->Iyy), p->Izz);
             char a[40], b[40], c[40];
             quad_repr(p->Ixx, a, sizeof a); quad_repr(p->Iyy, b, sizeof b); quad_repr(p->Izz, c, sizeof c);
-            return fail(message, QUAD_PARAMETER_ERROR, "parameter %s=(%s, %s, %s): inertia violates the triangle "
-                        "inequality", p->Izz >= largest ? "Izz" : "Ixx", a, b, c);
+            return fail(message, QUAD_PARAMETER_ERROR, "parameter %s=(%s, %s, %s): %s", p->Izz >= largest ? "Izz" : "Ixx",
+                        a, b, c, QUAD_INERTIA_REASON);
         }
     }
-    if (p->max_tilt >= QUAD_PI / 2) return parameter_error(message, VR_max_tilt, p->max_tilt, "must be < pi/2");
-    if (p->rtol >= 1.0) return parameter_error(message, VR_rtol, p->rtol, "must be < 1");
-    if (p->frame != 1 && p->frame != 2)
-        return parameter_error(message, VR_frame, p->frame, "must be one of [1, 2] (1 = plus, 2 = X)");
-    if (p->spin_direction != 1 && p->spin_direction != -1)
-        return parameter_error(message, VR_spin_direction, p->spin_direction, "must be 1 or -1");
     if (!(p->motor_min < p->motor_max && p->motor_max <= 1.0)) {
-        char reason[80], text[40];
+        char reason[120], text[40];
         quad_repr(p->motor_min, text, sizeof text);
-        snprintf(reason, sizeof reason, "must be in (motor_min = %s, 1]", text);
+        snprintf(reason, sizeof reason, QUAD_MOTOR_RANGE_REASON, text);
         return parameter_error(message, VR_motor_max, p->motor_max, reason);
     }
-    if (p->motor_expo > 1.0) return parameter_error(message, VR_motor_expo, p->motor_expo, "must be in [0, 1]");
-    /* params.validate_air */
-    for (int i = 0; i < QUAD_N_AIR_NON_NEGATIVE; ++i)
-        if (values[QUAD_AIR_NON_NEGATIVE_VRS[i]] < 0.0)
-            return parameter_error(message, QUAD_AIR_NON_NEGATIVE_VRS[i], values[QUAD_AIR_NON_NEGATIVE_VRS[i]],
-                                   "must be >= 0");
-    for (int i = 0; i < QUAD_N_AIR_POSITIVE; ++i)
-        if (values[QUAD_AIR_POSITIVE_VRS[i]] <= 0.0)
-            return parameter_error(message, QUAD_AIR_POSITIVE_VRS[i], values[QUAD_AIR_POSITIVE_VRS[i]], "must be > 0");
-    if (p->turbulence_seed < 0)
-        return parameter_error(message, VR_turbulence_seed, p->turbulence_seed, "must be an integer in [0, 2^31)");
     if (p->rotor_radius > 0.0 && !p->ground_contact)
-        return parameter_error(message, VR_rotor_radius, p->rotor_radius,
-                               "ground effect (rotor_radius > 0) needs ground_contact");
+        return parameter_error(message, VR_rotor_radius, p->rotor_radius, QUAD_GROUND_EFFECT_REASON);
     return QUAD_OK;
 }
 
-/* SensorConfig.__post_init__, with its messages */
+/* SensorConfig.__post_init__ */
 static QuadResult validate_sensor_config(const QuadParams *p, char *message)
 {
     double values[QUAD_N_VARIABLES];
     quad_values_from_params(p, values);
-    for (int i = 0; i < QUAD_N_SENSOR_FINITE; ++i) {
-        const int vr = QUAD_SENSOR_FINITE_VRS[i];
-        if (!isfinite(values[vr])) return parameter_error(message, vr, values[vr], "must be a finite number");
-        for (int j = 0; j < QUAD_N_SENSOR_NON_NEGATIVE; ++j)
-            if (QUAD_SENSOR_NON_NEGATIVE_VRS[j] == vr && values[vr] < 0.0)
-                return parameter_error(message, vr, values[vr], "must be >= 0");
-    }
-    if (!(-90.0 < p->home_lat && p->home_lat < 90.0))
-        return parameter_error(message, VR_home_lat, p->home_lat, "must be in (-90, 90) deg");
-    if (!(-180.0 <= p->home_lon && p->home_lon <= 180.0))
-        return parameter_error(message, VR_home_lon, p->home_lon, "must be in [-180, 180] deg");
-    if (!(QUAD_HOME_ALT_MIN <= p->home_alt && p->home_alt <= QUAD_HOME_ALT_MAX))
-        return parameter_error(message, VR_home_alt, p->home_alt, QUAD_HOME_ALT_REASON);
-    if (p->gps_rate <= 0.0) return parameter_error(message, VR_gps_rate, p->gps_rate, "must be > 0");
-    return QUAD_OK;
+    return check_rules(QUAD_SENSOR_RULES, QUAD_N_SENSOR_RULES, values, QUAD_PARAMETER_ERROR, message);
 }
 
 static QuadResult input_error(char *message, const char *name, double value, const char *reason)
@@ -148,11 +144,9 @@ static QuadResult check_euler_regular(double theta, const double *theta_before, 
 {
     const double deg = 180.0 / QUAD_PI;
     if (theta_before && cos(*theta_before) * cos(theta) <= 0.0)
-        return fail(message, QUAD_SINGULARITY, "Euler singularity: theta crossed +-90 deg within one step (from "
-                    "%.4f to %.4f deg); use formulation 2 (quaternion)", *theta_before * deg, theta * deg);
+        return fail(message, QUAD_SINGULARITY, QUAD_CROSSED_POLE, *theta_before * deg, theta * deg);
     if (fabs(cos(theta)) < QUAD_SINGULARITY_COS)
-        return fail(message, QUAD_SINGULARITY, "Euler singularity: |cos(theta)| = %.3g < %g at theta = %.4f deg; "
-                    "use formulation 2 (quaternion)", fabs(cos(theta)), QUAD_SINGULARITY_COS, theta * deg);
+        return fail(message, QUAD_SINGULARITY, QUAD_AT_POLE, fabs(cos(theta)), theta * deg);
     return QUAD_OK;
 }
 
@@ -310,20 +304,19 @@ void quad_vehicle_reset(QuadVehicle *v)
 QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double initial[12], double control_start_time,
                              double start_time, char *message)
 {
-    static const char *initial_names[12] = {"x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0", "theta0", "psi0", "dphi0",
-                                            "dtheta0", "dpsi0"};
     QuadResult r = validate_sensor_config(p, message); /* the FMU builds the SensorConfig first */
     if (r) return r;
     if ((r = quad_validate_params(p, message))) return r;
     memset(v, 0, sizeof *v);
     v->p = *p;
-    v->quaternion = p->formulation == 2;
+    v->quaternion = p->formulation == QUAD_FORMULATION_QUATERNION;
     v->n = v->quaternion ? 13 : 12;
     if (!isfinite(control_start_time)) return input_error(message, "control_start_time", control_start_time,
-                                                          "must be a finite number");
-    if (!isfinite(start_time)) return input_error(message, "start_time", start_time, "must be a finite number");
+                                                          QUAD_FINITE_REASON);
+    if (!isfinite(start_time)) return input_error(message, "start_time", start_time, QUAD_FINITE_REASON);
     for (int i = 0; i < 12; ++i)
-        if (!isfinite(initial[i])) return input_error(message, initial_names[i], initial[i], "initial value must be finite");
+        if (!isfinite(initial[i]))
+            return input_error(message, QUAD_VARIABLES[QUAD_INITIAL_VRS[i]].name, initial[i], QUAD_INITIAL_REASON);
     if (!v->quaternion && (r = check_euler_regular(initial[7], NULL, message))) return r;
     memcpy(v->initial, initial, sizeof v->initial);
     v->control_start_time = control_start_time;
@@ -333,28 +326,17 @@ QuadResult quad_vehicle_init(QuadVehicle *v, const QuadParams *p, const double i
     return QUAD_OK;
 }
 
-static QuadResult fixed_error(char *message, const char *name, int value, int boolean)
-{
-    if (boolean) return fail(message, QUAD_INPUT_ERROR, "input %s=%s: is fixed after initialisation", name,
-                             value ? "True" : "False");
-    return fail(message, QUAD_INPUT_ERROR, "input %s=%d: is fixed after initialisation", name, value);
-}
-
 QuadResult quad_vehicle_set_params(QuadVehicle *v, const QuadParams *p, char *message)
 {
     QuadResult r = quad_validate_params(p, message);
     if (r) return r;
-    if (p->formulation != v->p.formulation)
-        return fixed_error(message, "formulation", p->formulation, 0);
-    if (p->integrator != v->p.integrator)
-        return fixed_error(message, "integrator", p->integrator, 0);
-    if (p->h != v->p.h) return input_error(message, "h", p->h, "is fixed after initialisation");
-    if (p->rtol != v->p.rtol) return input_error(message, "rtol", p->rtol, "is fixed after initialisation");
-    if (p->ground_contact != v->p.ground_contact)
-        return fixed_error(message, "ground_contact", p->ground_contact, 1);
-    if (p->frame != v->p.frame) return fixed_error(message, "frame", p->frame, 0);
-    if (p->spin_direction != v->p.spin_direction)
-        return fixed_error(message, "spin_direction", p->spin_direction, 0);
+    double now[QUAD_N_VARIABLES], next[QUAD_N_VARIABLES];
+    quad_values_from_params(&v->p, now);
+    quad_values_from_params(p, next);
+    for (int i = 0; i < QUAD_N_FIXED; ++i) {
+        const int vr = QUAD_FIXED_VRS[i];
+        if (next[vr] != now[vr]) return variable_error(message, QUAD_INPUT_ERROR, vr, next[vr], QUAD_FIXED_REASON);
+    }
     const QuadParams before = v->p;
     v->p = *p;
     quad_keep_sensor_config(&before, &v->p); /* the sensors' configuration is the one they started with */
@@ -365,28 +347,9 @@ QuadResult quad_vehicle_set_params(QuadVehicle *v, const QuadParams *p, char *me
 /* --- inputs ---------------------------------------------------------------------------------- */
 static QuadResult validate_inputs(const QuadInputs *in, char *message)
 {
-    static const char *names[] = {"omega1", "omega2", "omega3", "omega4", "phi_ref", "theta_ref", "psi_ref", "x_ref",
-                                  "y_ref", "z_ref", "efficiency1", "efficiency2", "efficiency3", "efficiency4",
-                                  "motor1", "motor2", "motor3", "motor4", "thrust_ref"};
-    static const char *wind_names[] = {"wind_x", "wind_y", "wind_z"};
-    const double values[] = {in->omega[0], in->omega[1], in->omega[2], in->omega[3], in->eta_ref[0], in->eta_ref[1],
-                             in->eta_ref[2], in->position_ref[0], in->position_ref[1], in->position_ref[2],
-                             in->efficiency[0], in->efficiency[1], in->efficiency[2], in->efficiency[3],
-                             in->motors[0], in->motors[1], in->motors[2], in->motors[3], in->thrust_ref};
-    int known = 0;
-    for (int i = 0; i < QUAD_N_MODES; ++i) known |= in->mode == QUAD_MODES[i];
-    if (!known) return fail(message, QUAD_INPUT_ERROR, "input mode=%d: must be one of (0, 1, 2, 3)", in->mode);
-    for (int i = 0; i < 19; ++i)
-        if (!isfinite(values[i])) return input_error(message, names[i], values[i], "must be a finite number");
-    for (int i = 0; i < 4; ++i)
-        if (in->omega[i] < 0.0) return input_error(message, names[i], in->omega[i], "rotor speed commands must be >= 0");
-    for (int i = 0; i < 4; ++i)
-        if (in->efficiency[i] < 0.0) return input_error(message, names[10 + i], in->efficiency[i], "must be >= 0");
-    if (in->thrust_ref < 0.0)
-        return input_error(message, "thrust_ref", in->thrust_ref, "must be >= 0 (0 = hold the weight)");
-    for (int i = 0; i < 3; ++i)
-        if (!isfinite(in->wind[i])) return input_error(message, wind_names[i], in->wind[i], "must be a finite number");
-    return QUAD_OK;
+    double values[QUAD_N_VARIABLES];
+    quad_values_from_inputs(in, values);
+    return check_rules(QUAD_INPUT_RULES, QUAD_N_INPUT_RULES, values, QUAD_INPUT_ERROR, message);
 }
 
 /* --- stepping -------------------------------------------------------------------------------- */
@@ -414,8 +377,7 @@ static QuadResult rk45_advance(QuadVehicle *v, double *y, const double *u, doubl
     rhs(v, y, u, k1);
     while (span - t > 1e-15 * unit) {
         if (n_ok + n_bad >= QUAD_RK45_MAX_STEPS)
-            return fail(message, QUAD_DIVERGENCE, "RK45 needed more than %d steps (stiff or singular)",
-                        QUAD_RK45_MAX_STEPS);
+            return fail(message, QUAD_DIVERGENCE, QUAD_RK45_TOO_MANY);
         const int last = h >= span - t;
         const double step = last ? span - t : h;
         dopri(v, y, u, step, k1, rtol, atol, y_new, k7, &scale);
@@ -431,37 +393,36 @@ static QuadResult rk45_advance(QuadVehicle *v, double *y, const double *u, doubl
         } else {
             ++n_bad;
             h = step * factor;
-            if (h < 1e-14 * unit) return fail(message, QUAD_DIVERGENCE, "RK45 step size underflow (stiff or singular)");
+            if (h < 1e-14 * unit) return fail(message, QUAD_DIVERGENCE, QUAD_RK45_UNDERFLOW);
         }
     }
     v->s.rk45_h = h;
     return QUAD_OK;
 }
 
+/* Vehicle._check */
 static QuadResult check_state(const QuadVehicle *v, const double *s, char *message)
 {
     for (int i = 0; i < v->n; ++i) {
         if (!isfinite(s[i])) {
-            int used = snprintf(message, QUAD_MESSAGE_SIZE, "numerical divergence: state is not finite at t = %.6g: (",
-                                v->s.t);
-            for (int j = 0; j < v->n && used < QUAD_MESSAGE_SIZE - 30; ++j) {
-                char text[40];
-                quad_repr(s[j], text, sizeof text);
-                used += snprintf(message + used, (size_t)(QUAD_MESSAGE_SIZE - used), j ? ", %s" : "%s", text);
+            char text[QUAD_MESSAGE_SIZE]; /* Python's repr of the state tuple */
+            size_t used = 0;
+            text[used++] = '(';
+            for (int j = 0; j < v->n && used < sizeof text - 40; ++j) {
+                char number[40];
+                quad_repr(s[j], number, sizeof number);
+                used += (size_t)snprintf(text + used, sizeof text - used, j ? ", %s" : "%s", number);
             }
-            if (used < QUAD_MESSAGE_SIZE - 2) strcat(message, ")");
-            return QUAD_DIVERGENCE;
+            snprintf(text + used, sizeof text - used, ")");
+            return fail(message, QUAD_DIVERGENCE, QUAD_NOT_FINITE, v->s.t, text);
         }
     }
     for (int i = 0; i < 3; ++i)
         if (fabs(s[i]) > QUAD_MAX_POSITION || fabs(s[3 + i]) > QUAD_MAX_SPEED)
-            return fail(message, QUAD_DIVERGENCE, "numerical divergence: position or velocity beyond plausible bounds "
-                        "at t = %.6g", v->s.t);
+            return fail(message, QUAD_DIVERGENCE, QUAD_BEYOND_BOUNDS, v->s.t);
     const double *rates = v->quaternion ? s + 10 : s + 9;
     for (int i = 0; i < 3; ++i)
-        if (fabs(rates[i]) > QUAD_MAX_RATE)
-            return fail(message, QUAD_DIVERGENCE, "numerical divergence: angular rate beyond %.1f rad/s at t = %.6g",
-                        QUAD_MAX_RATE, v->s.t);
+        if (fabs(rates[i]) > QUAD_MAX_RATE) return fail(message, QUAD_DIVERGENCE, QUAD_RATE_BEYOND, v->s.t);
     return QUAD_OK;
 }
 
@@ -476,7 +437,7 @@ static void control(QuadVehicle *v, const QuadInputs *in, double speeds[4], int 
 {
     double s[12], eta_ref[3], thrust, sat, integral[3], command[4];
     euler_state(v, s);
-    if (in->mode == 2) {
+    if (in->mode == QUAD_MODE_POSITION) {
         double setpoints[3];
         quad_position_setpoints(&v->p, s, s + 3, s + 6, in->position_ref, setpoints);
         eta_ref[0] = setpoints[0]; eta_ref[1] = setpoints[1]; eta_ref[2] = in->eta_ref[2];
@@ -492,17 +453,19 @@ static void control(QuadVehicle *v, const QuadInputs *in, double speeds[4], int 
 
 static int lagged(const QuadParams *p) { return p->motor_tau_up > 0.0 || p->motor_tau_down > 0.0; }
 
+static int open_loop_mode(int mode) { return mode == QUAD_MODE_ROTOR_SPEEDS || mode == QUAD_MODE_MOTORS; }
+
 /* Vehicle._substep: one internal step of length h */
 static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *any_saturated, char *message)
 {
     const QuadParams *p = &v->p;
     double speeds[4], wrench[4], y[QUAD_MAX_STATE], u[8];
     int saturated;
-    if (in->mode == 0 || in->mode == 3 || v->s.t < v->control_start_time - 1e-9 * p->h) {
+    if (open_loop_mode(in->mode) || v->s.t < v->control_start_time - 1e-9 * p->h) {
         /* open loop: the command depends on the inputs only, so once per advance() call */
         if (!v->has_open_loop) {
             double sat;
-            if (in->mode == 3) quad_motor_speeds(p, in->motors, v->open_speeds, &sat);
+            if (in->mode == QUAD_MODE_MOTORS) quad_motor_speeds(p, in->motors, v->open_speeds, &sat);
             else quad_clamp_rotor_speeds(p, in->omega, v->open_speeds, &sat);
             quad_rotor_wrench(p, v->open_speeds, in->efficiency, v->open_wrench);
             v->open_saturated = sat != 0.0;
@@ -545,14 +508,14 @@ static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *a
     u[7] = 0.0 + speeds[0] + speeds[1] + speeds[2] + speeds[3];
     memcpy(y, v->s.state, sizeof y);
     switch (p->integrator) {
-    case 1:
+    case QUAD_INTEGRATOR_EULER:
         if (v->quaternion) quad_euler_quat(p, v->s.state, u, h, y); else quad_euler_el(p, v->s.state, u, h, y);
         break;
-    case 2:
+    case QUAD_INTEGRATOR_SEMI_IMPLICIT_EULER:
         if (v->quaternion) quad_semi_implicit_quat(p, v->s.state, u, h, y);
         else quad_semi_implicit_el(p, v->s.state, u, h, y);
         break;
-    case 3:
+    case QUAD_INTEGRATOR_RK4:
         if (v->quaternion) quad_rk4_quat(p, v->s.state, u, h, y); else quad_rk4_el(p, v->s.state, u, h, y);
         break;
     default:
@@ -566,11 +529,19 @@ static QuadResult substep(QuadVehicle *v, const QuadInputs *in, double h, int *a
         quad_normalise_quat(p, y, normalised);
         memcpy(y, normalised, sizeof y);
     } else {
-        QuadResult r = check_euler_regular(y[7], &v->s.state[7], message);
+        QuadResult r = check_state(v, y, message);
         if (r) {
-            QuadResult diverged = check_state(v, y, message); /* a step that blew up is a divergence */
-            return diverged ? diverged : r;
+            /* near the pole the Euler-Lagrange equations themselves blow up (W^-1 ~ 1/cos theta): that is
+             * the gimbal singularity, whatever the numbers look like */
+            const double theta = v->s.state[7], reach = fabs(v->s.state[10]) * h;
+            if (fabs(remainder(theta - 0.5 * QUAD_PI, QUAD_PI)) - reach < QUAD_NEAR_POLE) {
+                char error[QUAD_MESSAGE_SIZE];
+                memcpy(error, message, sizeof error);
+                return fail(message, QUAD_SINGULARITY, QUAD_NEAR_POLE_MESSAGE, theta * (180.0 / QUAD_PI), v->s.t, error);
+            }
+            return r;
         }
+        if ((r = check_euler_regular(y[7], &v->s.state[7], message))) return r;
     }
     memcpy(v->s.state, y, sizeof y);
     if (p->ground_contact) {
@@ -592,10 +563,10 @@ static QuadResult advance(QuadVehicle *v, const QuadInputs *in, double duration,
     QuadResult r;
     v->has_open_loop = 0;
     while (end - v->s.t > slack) {
-        const int open_loop = in->mode == 0 || in->mode == 3 || v->s.t < v->control_start_time - slack;
-        if (v->p.integrator == 4 && open_loop && !lagged(&v->p) && !v->has_turbulence) { /* gusts need the grid */
+        const int open_loop = open_loop_mode(in->mode) || v->s.t < v->control_start_time - slack;
+        if (v->p.integrator == QUAD_INTEGRATOR_RK45 && open_loop && !lagged(&v->p) && !v->has_turbulence) { /* gusts need the grid */
             /* open loop, RK45 takes its own steps (<= h) up to the end or the controller's start */
-            const double target = in->mode == 0 || in->mode == 3 ? end : py_min(end, v->control_start_time);
+            const double target = open_loop_mode(in->mode) ? end : py_min(end, v->control_start_time);
             if ((r = substep(v, in, target - v->s.t, &saturated, message))) return r;
             v->s.t = target;
             v->s.steps = (long long)((v->s.t - v->start_time) / h + 1e-9);
@@ -617,8 +588,13 @@ static QuadResult advance(QuadVehicle *v, const QuadInputs *in, double duration,
 
 QuadResult quad_vehicle_advance(QuadVehicle *v, const QuadInputs *in, double duration, char *message)
 {
-    if (!(isfinite(duration) && duration >= 0.0)) return input_error(message, "step size", duration,
-                                                                     "must be finite and >= 0");
+    if (!(isfinite(duration) && duration >= 0.0))
+        return input_error(message, "step size", duration, QUAD_STEP_SIZE_REASON);
+    if (duration > QUAD_MAX_SUBSTEPS * v->p.h) { /* Vehicle.advance's cap on the work of one call */
+        char reason[200];
+        snprintf(reason, sizeof reason, QUAD_STEP_CAP_REASON, v->p.h);
+        return input_error(message, "step size", duration, reason);
+    }
     QuadResult r = validate_inputs(in, message);
     if (r) return r;
     const QuadSnapshot before = v->s;
@@ -636,4 +612,86 @@ void quad_vehicle_outputs(const QuadVehicle *v, double out[QUAD_N_OUTPUTS])
     if (v->quaternion)
         quad_outputs_quat(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensors, air, out);
     else quad_outputs_el(&v->p, s->state, s->wrench, s->omega_applied, s->saturated, s->landed, s->sensors, air, out);
+}
+
+/* --- a saved vehicle from untrusted bytes ------------------------------------------------------ */
+static QuadResult bad_field(char *message, const char *name, double value, const char *reason)
+{
+    char text[40];
+    quad_repr(value, text, sizeof text);
+    return fail(message, QUAD_PARAMETER_ERROR, "the state's %s = %s: %s", name, text, reason);
+}
+
+static int is_flag(int x) { return x == 0 || x == 1; }
+
+static QuadResult check_finite(char *message, const char *name, const double *x, int n)
+{
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(x[i])) return bad_field(message, name, x[i], QUAD_FINITE_REASON);
+    return QUAD_OK;
+}
+
+static QuadResult check_random(char *message, const char *name, const QuadRandom *r)
+{
+    if (r->index < 0 || r->index > QUAD_MT_N) return bad_field(message, name, r->index, "generator index out of range");
+    if (!is_flag(r->has_gauss_next)) return bad_field(message, name, r->has_gauss_next, "must be 0 or 1");
+    if (!isfinite(r->gauss_next)) return bad_field(message, name, r->gauss_next, QUAD_FINITE_REASON);
+    return QUAD_OK;
+}
+
+QuadResult quad_vehicle_restore(QuadVehicle *v, const QuadVehicle *saved, char *message)
+{
+    /* What derives from the parameters is derived again, never read: a vehicle built afresh from
+     * the saved parameters, initial values and times (validated as at initialisation) ... */
+    QuadVehicle fresh;
+    QuadResult r = quad_vehicle_init(&fresh, &saved->p, saved->initial, saved->control_start_time, saved->start_time,
+                                     message);
+    if (r) return r;
+    /* ... which keeps the turbulence stream once it was on (Vehicle._setup_air) ... */
+    if (!is_flag(saved->has_turbulence)) return bad_field(message, "has_turbulence", saved->has_turbulence, "must be 0 or 1");
+    if (saved->has_turbulence) {
+        if (saved->turbulence_seed != fresh.p.turbulence_seed)
+            return bad_field(message, "turbulence_seed", saved->turbulence_seed, "is not the parameter's");
+        fresh.has_turbulence = 1;
+        fresh.turbulence_seed = saved->turbulence_seed;
+        quad_turbulence_coefficients(&fresh.p, fresh.turbulence_c);
+    } else if (fresh.has_turbulence) {
+        return bad_field(message, "has_turbulence", 0.0, "turbulence is on in the parameters");
+    }
+    /* ... and takes the saved snapshot only after checking every field of it */
+    const QuadSnapshot *s = &saved->s;
+    if ((r = check_finite(message, "state", s->state, fresh.n))) return r;
+    if ((r = check_state(&fresh, s->state, message))) return r;
+    if (!fresh.quaternion && (r = check_euler_regular(s->state[7], NULL, message))) return r;
+    if (!isfinite(s->t)) return bad_field(message, "t", s->t, QUAD_FINITE_REASON);
+    const double grid = (s->t - fresh.start_time) / fresh.p.h;
+    if (s->steps < 0 || !(fabs(grid - (double)s->steps) <= 1.0 + 1e-6))
+        return bad_field(message, "steps", (double)s->steps, "does not match the time t");
+    if ((r = check_finite(message, "integral", s->integral, 3))) return r;
+    if (!(isfinite(s->rk45_h) && s->rk45_h > 0.0)) return bad_field(message, "rk45_h", s->rk45_h, "must be > 0");
+    if (!is_flag(s->saturated) || !is_flag(s->landed) || !is_flag(s->has_held) || !is_flag(s->held_saturated) ||
+        !is_flag(s->has_gps) || !is_flag(s->turbulence_noise.has_spare))
+        return bad_field(message, "flags", 0.0, "a flag that is neither 0 nor 1");
+    if ((r = check_finite(message, "omega_applied", s->omega_applied, 4))) return r;
+    if ((r = check_finite(message, "wrench", s->wrench, 4))) return r;
+    if ((r = check_finite(message, "held_speeds", s->held_speeds, 4))) return r;
+    if ((r = check_finite(message, "wind", s->wind, 3))) return r;
+    if ((r = check_finite(message, "gust", s->gust, 3))) return r;
+    if ((r = check_finite(message, "turbulence", s->turbulence, 5))) return r;
+    if ((r = check_finite(message, "sensors", s->sensors, QUAD_N_SENSOR_STATE))) return r;
+    if (s->has_gps ? !isfinite(s->gps_time) : s->gps_time != -INFINITY)
+        return bad_field(message, "gps_time", s->gps_time, "does not match has_gps");
+    if ((r = check_random(message, "sensor generator", &s->sensor_random))) return r;
+    if (fresh.has_turbulence) {
+        /* the filter follows the grid: a step count far ahead would make the next step replay it */
+        if (s->turbulence_n < s->steps - 1 || s->turbulence_n > s->steps)
+            return bad_field(message, "turbulence_n", (double)s->turbulence_n, "does not match the step count");
+        if ((r = check_random(message, "turbulence generator", &s->turbulence_noise.random))) return r;
+        if (!isfinite(s->turbulence_noise.spare))
+            return bad_field(message, "turbulence spare", s->turbulence_noise.spare, QUAD_FINITE_REASON);
+    }
+    fresh.s = *s;
+    for (int i = fresh.n; i < QUAD_MAX_STATE; ++i) fresh.s.state[i] = 0.0;
+    *v = fresh;
+    return QUAD_OK;
 }

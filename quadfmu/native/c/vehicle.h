@@ -1,5 +1,6 @@
 /* One closed-loop quadcopter in C: quadfmu/core/vehicle.py's stepping logic over the generated
- * formulas of quad_model.c. Plain data, no allocation, no FMI. */
+ * formulas and rules of quad_model.c (its QuadInputs is core.vehicle.Inputs). Plain data, no
+ * allocation, no FMI: the FMI 2.0 and 3.0 glue both call these. */
 #ifndef QUAD_VEHICLE_H
 #define QUAD_VEHICLE_H
 
@@ -8,15 +9,9 @@
 #include "pyrandom.h"
 
 #define QUAD_MAX_STATE 13
-#define QUAD_MESSAGE_SIZE 600
+#define QUAD_MESSAGE_SIZE 1024
 
 typedef enum { QUAD_OK = 0, QUAD_INPUT_ERROR, QUAD_PARAMETER_ERROR, QUAD_SINGULARITY, QUAD_DIVERGENCE } QuadResult;
-
-typedef struct {
-    int mode;
-    double omega[4], eta_ref[3], thrust_ref, position_ref[3], efficiency[4];
-    double motors[4], wind[3];
-} QuadInputs;
 
 /* The noise stream of turbulence.noise_block: block n / BLOCK of Random((seed << 32) | block),
  * read in order; `next` is the grid step whose five normals come next. */
@@ -73,6 +68,9 @@ QuadResult quad_vehicle_advance(QuadVehicle *v, const QuadInputs *in, double dur
 /* Vehicle.set_params: tunable parameters only. */
 QuadResult quad_vehicle_set_params(QuadVehicle *v, const QuadParams *p, char *message);
 void quad_vehicle_outputs(const QuadVehicle *v, double out[QUAD_N_OUTPUTS]);
+/* A vehicle from a saved one that may be corrupt (deserialized bytes): every field is checked,
+ * whatever derives from the parameters is derived again; on error `v` is untouched. */
+QuadResult quad_vehicle_restore(QuadVehicle *v, const QuadVehicle *saved, char *message);
 /* Python's repr of a double (shortest round-trip text), for messages that read like the core's. */
 void quad_repr(double x, char *text, size_t size);
 
