@@ -1,5 +1,8 @@
-"""Shared fixtures: quad.fmu and mavlink_gateway.fmu built once per session, quad.fmu extracted once and
-fresh instances of it, FMU logging."""
+"""Shared fixtures: quad.fmu, quad_native.fmu and mavlink_gateway.fmu built once per session, each model
+FMU extracted once and fresh instances of it, FMU logging.
+
+`any_quad` runs a test once on quad.fmu and once on quad_native.fmu (that case is `slow`: it needs
+the C compiled), so a limit or a refusal that one FMU has and the other lacks fails a test."""
 
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ import pytest
 
 from mavbridge.gateway_build import build_gateway, gateway_spec
 from quadfmu.fmu.build import build_quad, build_tag, quad_spec
+from quadfmu.native.build import NativeBuildError, build_native, compiler
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -60,6 +64,44 @@ def quad_dir(quad_fmu):
 def quad(quad_fmu, quad_dir):
     """A fresh instance of quad.fmu, freed after the test."""
     with fmuhost.instance(quad_fmu, quad_dir, "quad") as q:
+        yield q
+
+
+@pytest.fixture(scope="session")
+def native_fmu(tmp_path_factory):
+    """A freshly built quad_native.fmu (once per session, from the working tree); skipped without a C compiler."""
+    try:
+        compiler()
+    except NativeBuildError as error:
+        pytest.skip(str(error))
+    return build_native(tmp_path_factory.mktemp("native") / "quad_native.fmu")
+
+
+@pytest.fixture(scope="session")
+def native_dir(native_fmu):
+    """quad_native.fmu extracted once; instances share it."""
+    with fmuhost.extracted(native_fmu) as path:
+        yield path
+
+
+@pytest.fixture
+def native(native_fmu, native_dir):
+    """A fresh instance of quad_native.fmu, freed after the test."""
+    with fmuhost.instance(native_fmu, native_dir, "quad_native") as q:
+        yield q
+
+
+@pytest.fixture(params=fmuhost.BOTH_FMUS)
+def any_fmu(request) -> Path:
+    """quad.fmu, then quad_native.fmu (slow: built once per session)."""
+    return request.getfixturevalue("quad_fmu" if request.param == "quad" else "native_fmu")
+
+
+@pytest.fixture
+def any_quad(request, any_fmu):
+    """A fresh instance of quad.fmu, then of quad_native.fmu: the same test on both FMUs."""
+    folder = request.getfixturevalue("quad_dir" if any_fmu.name == "quad.fmu" else "native_dir")
+    with fmuhost.instance(any_fmu, folder, any_fmu.stem) as q:
         yield q
 
 

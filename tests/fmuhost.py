@@ -23,6 +23,7 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
+import pytest
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (
@@ -38,6 +39,8 @@ from quadfmu.core import InitialConditions, Inputs, Params, Vehicle
 
 FMI_DISCARD = 2
 FMI_ERROR = 3
+# Parameters of a fixture that gives quad.fmu, then quad_native.fmu (slow: it needs the C compiled).
+BOTH_FMUS = ["quad", pytest.param("quad_native", marks=pytest.mark.slow)]
 
 
 @dataclass(frozen=True)
@@ -175,12 +178,12 @@ class Quad:
     # lifecycle
     def start(self, start_time: float = 0.0, **values) -> Quad:
         """setupExperiment, initialisation mode with `values`, exitInitializationMode."""
+        self.t = self.start_time = start_time  # also when exitInitializationMode refuses the setup
+        self.n = 0
         self.slave.setupExperiment(startTime=start_time)
         self.slave.enterInitializationMode()
         self.set(**values)
         self.slave.exitInitializationMode()
-        self.t = self.start_time = start_time
-        self.n = 0
         return self
 
     def step(self, dt: float) -> None:
@@ -212,6 +215,23 @@ class Quad:
 
     def messages(self) -> list[Message]:
         return [m for m in MESSAGES if m.instance == self.name]
+
+    @property
+    def native(self) -> bool:
+        """quad_native.fmu (C) rather than quad.fmu (Python in pythonfmu)."""
+        return self.md.coSimulation.modelIdentifier == "quad_native"
+
+    @property
+    def refused(self) -> int:
+        """The status of a call the FMU refuses (a doStep against the call rules, a setup it cannot
+        build, a setter it does not honour): fmi2Error from quad_native.fmu; pythonfmu lets quad.fmu
+        answer only fmi2Discard from doStep and fmi2OK elsewhere, the refusal logged as an error."""
+        return FMI_ERROR if self.native else FMI_DISCARD
+
+    def errors_since(self, mark: int) -> list[str]:
+        """The reasons this instance logged (status fmi2Error, category logStatusError) after MESSAGES[mark]."""
+        return [m.text for m in MESSAGES[mark:] if m.instance == self.name and m.status == FMI_ERROR
+                and m.category == "logStatusError"]
 
     def free(self) -> None:
         try:

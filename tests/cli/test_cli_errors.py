@@ -1,5 +1,5 @@
-"""Class 6 of issue 12: the CLI never shows a traceback; one line names the problem; exit codes
-say what happened (0 ok, 1 run failed or check failed, 2 bad input, 3 internal error, 130 Ctrl-C)."""
+"""The CLI never shows a traceback; one line names the problem; exit codes say what happened
+(0 ok, 1 run failed or check failed, 2 bad input, 3 internal error, 130 Ctrl-C)."""
 
 from __future__ import annotations
 
@@ -92,6 +92,13 @@ def test_failed_run_exits_1_with_the_reason(capsys, tmp_path, quad_fmu):
     path = scenario_file(tmp_path, extra="[start_values]\nm = 0.0\n")
     code, err = cli(capsys, "run", str(path), "--fmu", str(quad_fmu))
     assert code == 1 and "run failed" in err and "parameter m=0.0" in err, err
+
+
+def test_a_run_whose_steps_need_too_much_work_fails_at_once(capsys, tmp_path, any_fmu):
+    """h = 1e-12 made `quadfmu run` on quad_native.fmu hang in one doStep, deaf to Ctrl-C."""
+    path = scenario_file(tmp_path, extra="[start_values]\nh = 1e-12\n")
+    code, err = cli(capsys, "run", str(path), "--fmu", str(any_fmu))
+    assert code == 1 and "run failed" in err and "needs more than 1000000 internal steps of h = 1e-12 s" in err, err
 
 
 @pytest.mark.slow

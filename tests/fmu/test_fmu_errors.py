@@ -1,8 +1,12 @@
-"""Every bad parameter or input ends in fmi2Discard from doStep with the reason logged, and the
-instance (and its host process) lives on: fmi2Reset and a normal run work right after.
+"""Every bad parameter or input is refused with the reason logged, in the same words by quad.fmu
+and quad_native.fmu (`any_quad`), and the instance (and its host process) lives on: fmi2Reset and
+a normal run work right after.
 
-Statuses are asserted as fmpy reports them (FMICallException.status 2 = fmi2Discard) and the
-reason as the FMU logs it (status fmi2Error, category logStatusError).
+A step that cannot be taken answers fmi2Discard, the state as before. A setup that cannot be built:
+quad_native.fmu answers fmi2Error at fmi2ExitInitializationMode and at every doStep after; quad.fmu,
+limited by pythonfmu, logs it there and answers fmi2Discard at the first doStep. Statuses are
+asserted as fmpy reports them (FMICallException.status) and the reason as the FMU logs it (status
+fmi2Error, category logStatusError).
 """
 
 from __future__ import annotations
@@ -10,12 +14,16 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmuhost import FMI_DISCARD, FMI_ERROR, MESSAGES, Quad, core_run, hover_omega, max_deviation
+from fmuhost import FMI_DISCARD, FMI_ERROR, MESSAGES, Quad, core_run, core_vehicle, hover_omega, max_deviation
+
+from quadfmu.core import Params, QuadError
+from quadfmu.core.sensors import SensorConfig
 
 NAN, INF = math.nan, math.inf
 W = hover_omega(extra_newton=1.0)
@@ -47,6 +55,8 @@ CASES: dict[str, tuple] = {
     "mode_5": ({"mode": 5}, 0.01, 1, ("input mode=5", "must be one of"), ()),
     # an absurd home altitude used to give NaN barometer, GPS and z outputs with no error
     "home_alt_absurd": ({"home_alt": 1e300}, 0.01, 1, ("parameter home_alt=1e+300", "[-1000, 11000] m"), ()),
+    "wind_nan": ({"wind_y": NAN}, 0.01, 1, ("input wind_y=nan", "finite"), ()),
+    "mass_implausible": ({"m": 1e308}, 0.01, 1, ("parameter m=1e+308", "must be <= 1000 kg"), ()),
     # gimbal lock: pitch driven through 90 deg in the Euler-Lagrange formulation
     "euler_singularity": ({**OPEN, "formulation": 1, "theta0": 1.4, "dtheta0": 2.0}, 0.01, 9,
                           ("euler singularity", "formulation 2"), ()),
@@ -64,18 +74,28 @@ def exercise(quad: Quad, name: str) -> str:
     start, dt, steps, needed, any_of = CASES[name]
     quad.reset()
     mark = len(MESSAGES)
-    quad.start(**start)
-    for _ in range(steps - 1):
+    try:
+        quad.start(**start)
+        built = True
+    except FMICallException as failure:  # quad_native.fmu refuses a setup at once
+        assert quad.native and failure.status == FMI_ERROR, f"{name}: status {failure.status}"
+        built = False
+    for _ in range(steps - 1 if built else 0):
         quad.step(dt)
-    t_before = quad.t
+    t_before, before = quad.t, quad.get("x", "phi", "omega1_out")
     with pytest.raises(FMICallException) as failure:
         quad.step(dt)
-    assert failure.value.status == FMI_DISCARD, f"{name}: status {failure.value.status}"
-    assert quad.t == t_before
+    assert failure.value.status == (FMI_DISCARD if built else FMI_ERROR), f"{name}: status {failure.value.status}"
+    assert np.array_equal(quad.get("x", "phi", "omega1_out"), before, equal_nan=True)  # as before the call
+    quad.t = t_before
     errors = [m for m in MESSAGES[mark:] if m.instance == quad.name and m.category == "logStatusError"]
     assert errors, f"{name}: no reason logged"
     assert all(m.status == FMI_ERROR for m in errors)
     reason = errors[-1].text
+    if quad.native:
+        assert built == ("invalid model setup" not in reason), f"{name}: a setup refused at the step: {reason}"
+    if not built:
+        assert quad.get("x") != quad.get("x")  # no model: outputs read NaN
     low = reason.lower()
     for part in needed:
         assert part.lower() in low, f"{name}: {part!r} not in {reason!r}"
@@ -96,13 +116,68 @@ def normal_run_after(quad: Quad) -> float:
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_bad_value_gives_discard_with_reason_then_reset_works(quad, name):
-    reason = exercise(quad, name)
+def test_bad_value_is_refused_with_reason_then_reset_works(any_quad, name):
+    reason = exercise(any_quad, name)
     print(f"{name}: {reason[:160]}")
-    assert normal_run_after(quad) == 0.0
+    assert normal_run_after(any_quad) == 0.0
 
 
-def test_quaternion_formulation_flies_through_90_degrees(quad):
+SENSOR_NAMES = {f.name for f in fields(SensorConfig)}
+
+
+def _bad_setups() -> list[dict]:
+    """One bad value at a time for every parameter and initial value the core validates."""
+    cases = []
+    for f in fields(Params):
+        if f.type in ("float", float):
+            cases += [{f.name: v} for v in (0.0, -1.0, math.nan, math.inf, 2.0, 1e308)]
+    cases += [{"formulation": 0}, {"formulation": 3}, {"integrator": 0}, {"integrator": 5}, {"Ixx": 0.02},
+              {"Iyy": 0.02}, {"max_tilt": 1.6}, {"rtol": 1.0}, {"theta0": -math.pi / 2}, {"dpsi0": math.inf},
+              {"control_start_time": math.nan}]
+    # plant mode and air rules, and the sensors' configuration (SensorConfig, checked first)
+    cases += [{"frame": 0}, {"frame": 3}, {"spin_direction": 0}, {"spin_direction": 2}, {"turbulence_seed": -1},
+              {"motor_min": 0.99, "motor_max": 0.5}, {"motor_max": 1.5}, {"motor_expo": 1.5}, {"rotor_radius": 0.1},
+              {"home_lat": 95.0}, {"home_lon": -200.0}, {"home_alt": 1e300}, {"home_alt": -1e4}, {"gps_rate": 0.0},
+              {"gps_rate": 0.0, "m": 0.0}, {"rotor_radius": 20.0, "ground_contact": True}]
+    for f in fields(SensorConfig):
+        if f.type in ("float", float):
+            cases += [{f.name: v} for v in (math.nan, -1.0)]
+    return cases
+
+
+def core_refusal(start: dict) -> str | None:
+    """The core's reason for refusing this setup, as the FMUs build it (SensorConfig first), or None."""
+    try:
+        SensorConfig(**{k: v for k, v in start.items() if k in SENSOR_NAMES})
+        core_vehicle(start)
+    except QuadError as error:
+        return str(error)
+    return None
+
+
+def test_every_setup_the_core_refuses_each_fmu_refuses_in_the_same_words(any_quad):
+    """The C's validation (rule tables generated from the core, the few relations by hand) and
+    quad.fmu's against the core's, value by value: names the case an FMU lacks."""
+    refused = 0
+    for start in _bad_setups():
+        expected = core_refusal(start)
+        any_quad.reset()
+        mark = len(MESSAGES)
+        if expected is None:
+            any_quad.start(**start)
+            assert not any_quad.errors_since(mark), start
+            continue
+        try:
+            any_quad.start(**start)
+        except FMICallException as failure:
+            assert any_quad.native and failure.status == FMI_ERROR
+        assert any_quad.errors_since(mark)[-1] == f"invalid model setup: {expected}", start
+        refused += 1
+    assert refused > 60
+
+
+def test_quaternion_formulation_flies_through_90_degrees(any_quad):
+    quad = any_quad
     start = {**OPEN, "formulation": 2, "theta0": 1.4, "dtheta0": 2.0}
     mark = len(MESSAGES)
     quad.start(**start)
@@ -115,9 +190,10 @@ def test_quaternion_formulation_flies_through_90_degrees(quad):
     assert not [m for m in MESSAGES[mark:] if m.category == "logStatusError"]
 
 
-def test_failed_step_leaves_the_state_unchanged(quad):
+def test_failed_step_leaves_the_state_unchanged(any_quad):
     """A non-finite setpoint mid-run: Discard, and after fixing the input the run continues as if
     the failed call had never happened."""
+    quad = any_quad
     start = {"phi0": 0.3, "theta_ref": 0.1}
     quad.start(**start)
     quad.run(0.3, 0.01)
@@ -133,7 +209,7 @@ def test_failed_step_leaves_the_state_unchanged(quad):
 
 
 @pytest.mark.slow
-def test_host_process_survives_all_failures_and_exits_cleanly(quad_fmu, tmp_path):
+def test_host_process_survives_all_failures_and_exits_cleanly(any_fmu, tmp_path):
     """All cases in one fresh interpreter, then a normal exit: no crash at any later call or at exit.
 
     (pythonfmu turns an escaped exception into fmi2Fatal and may crash the process later, even at
@@ -148,7 +224,7 @@ def test_host_process_survives_all_failures_and_exits_cleanly(quad_fmu, tmp_path
         "    assert t.normal_run_after(q) == 0.0, name\n"
         "q.free(); print('survived', len(t.CASES))\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code, str(here), str(quad_fmu), str(here.parent)],
+    proc = subprocess.run([sys.executable, "-c", code, str(here), str(any_fmu), str(here.parent)],
                           capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, f"rc {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"

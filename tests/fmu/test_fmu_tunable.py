@@ -38,7 +38,7 @@ def test_tunable_change_mid_run_changes_the_trajectory_as_the_core_does(quad, ch
     ("m", -1.0, "parameter m=-1.0: must be > 0"),
     ("kp", float("nan"), "parameter kp=nan: must be a finite number"),
     ("Ixx", 0.05, "triangle inequality"),
-])  # (fixed parameters are refused by the setter itself: tests/hardening/test_fmi_semantics.py)
+])  # (fixed parameters are refused by the setter itself: tests/fmu/test_fmu_semantics.py)
 def test_rejected_change_discards_and_keeps_the_old_value(quad, name, value, reason):
     quad.start(**START)
     base = quad.run(STOP, DT)

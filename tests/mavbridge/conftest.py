@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -11,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from mavbridge_gcs import GroundStation
+from mavbridge_gcs import GroundStation, free_port
 
 from mavbridge.bridge import Bridge, BridgeOptions
 
@@ -128,3 +129,47 @@ def wait_until(pred, timeout: float, poll: float = 0.02):
             return v
         time.sleep(poll)
     raise AssertionError(f"condition not met within {timeout} s")
+
+
+@contextlib.contextmanager
+def bridge_in_thread(options: BridgeOptions):
+    """A Bridge running its loop in a daemon thread of this process; stopped and closed after."""
+    bridge = Bridge(options)
+    errors: list[BaseException] = []
+
+    def loop() -> None:
+        try:
+            bridge.run(install_signals=False)
+        except BaseException as error:  # noqa: BLE001 - re-raised below
+            errors.append(error)
+
+    thread = threading.Thread(target=loop, daemon=True)
+    thread.start()
+    try:
+        if not bridge.running.wait(10):
+            raise RuntimeError("bridge did not start")
+        yield bridge
+    finally:
+        bridge.stop()
+        thread.join(10)
+    if errors:
+        raise errors[0]
+
+
+@pytest.fixture
+def flying(quad_fmu):
+    """flying(**options) -> (bridge, ground station) as a context manager: a bridge sending to a
+    fresh GroundStation on a free port, both closed after."""
+
+    @contextlib.contextmanager
+    def make(**options):
+        port = free_port()
+        gcs = GroundStation(port)
+        try:
+            with bridge_in_thread(BridgeOptions(fmu=quad_fmu, outs=[f"udpout:127.0.0.1:{port}"], **options)) as b:
+                gcs.connect(timeout=20)
+                yield b, gcs
+        finally:
+            gcs.close()
+
+    return make

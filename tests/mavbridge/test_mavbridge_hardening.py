@@ -1,4 +1,4 @@
-"""Classes 4 and 5 of issue 12: flight failures reported whole, bounded input cost, plausible parameters.
+"""The bridge under hostile input: flight failures reported whole, bounded input cost, plausible parameters.
 
 Real bridges in a thread of this process, real UDP sockets, a pymavlink ground station.
 """

@@ -4,6 +4,7 @@ own sources/ by fmpy's CMake path."""
 from __future__ import annotations
 
 import shutil
+import subprocess
 import zipfile
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from fmpy.validation import validate_fmu
 from quadfmu.cli import main
 from quadfmu.native.build import C_FILES
 
+NATIVE_PAGE = Path(__file__).resolve().parents[2] / "docs" / "native.md"
 PAPER = {"phi0": -0.8, "theta0": -0.28, "dphi0": -0.6, "dtheta0": -2.4, "dpsi0": 3.0}
 
 
@@ -82,11 +84,32 @@ def simulate_dir(path: str):
                              output=["x", "z", "phi", "theta", "psi", "omega1_out", "energy"])
 
 
-def test_cli_builds_it(tmp_path, capsys):
-    assert main(["build", "--native", "-o", str(tmp_path)]) == 0
+def test_cli_builds_it_as_the_page_says(tmp_path, capsys, monkeypatch):
+    assert "```bash\nquadfmu build --native\n```" in NATIVE_PAGE.read_text()
+    monkeypatch.chdir(tmp_path)
+    assert main(["build", "--native"]) == 0
     assert (tmp_path / "quad_native.fmu").is_file()
     assert "quad_native.fmu" in capsys.readouterr().out
     assert not (tmp_path / "quad.fmu").exists()
+
+
+@pytest.mark.skipif(fmpy.platform != "linux64" or shutil.which("cc") is None, reason="cc on Linux")
+def test_the_pages_compile_command_rebuilds_it_from_its_sources(native_fmu, tmp_path):
+    """docs/native.md's `cc ...` line, as typed, in a folder holding the FMU's sources/."""
+    (command,) = [line for line in NATIVE_PAGE.read_text().splitlines() if line.startswith("cc ")]
+    assert all(f"sources/{name}" in command for name in C_FILES)
+    unzipped = tmp_path / "fmu"
+    with zipfile.ZipFile(native_fmu) as z:
+        z.extractall(unzipped)
+    shipped = simulate_dir(str(unzipped))
+    binary = unzipped / "binaries" / fmpy.platform / f"quad_native{fmpy.sharedLibraryExtension}"
+    binary.unlink()
+    done = subprocess.run(command, shell=True, cwd=unzipped, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    shutil.move(unzipped / "quad_native.so", binary)
+    rebuilt = simulate_dir(str(unzipped))
+    for name in ("x", "z", "phi", "theta", "psi", "omega1_out", "energy"):
+        assert np.array_equal(rebuilt[name], shipped[name]), name
 
 
 def test_cli_names_a_missing_compiler(tmp_path, capsys, monkeypatch):

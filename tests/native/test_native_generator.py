@@ -62,7 +62,7 @@ def test_tracing_leaves_the_scalar_namespace_as_it_was():
 
 
 def test_a_new_core_term_reaches_the_c(monkeypatch):
-    """A drag force added to the Euler-Lagrange rhs (as issue 13 will) appears in every C
+    """A drag force added to the Euler-Lagrange rhs appears in every C
     function built on that rhs: the rhs, the four integrators."""
     original = dynamics_el.make_rhs
 
@@ -82,10 +82,10 @@ def test_a_new_core_term_reaches_the_c(monkeypatch):
     assert "0.0123456789" not in function_text("quad_rhs_quat")
 
 
-def _struct_members(struct: str) -> set[str]:
+def _struct_members(struct: str, text: str | None = None) -> set[str]:
     from pathlib import Path
 
-    text = (Path(model.__file__).parent / "c" / "vehicle.h").read_text()
+    text = text or (Path(model.__file__).parent / "c" / "vehicle.h").read_text()
     body = re.search(r"typedef struct \{([^{}]*)\} " + struct + ";", text).group(1)
     body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
     # each declaration: a type, then names separated by commas (maybe with [sizes])
@@ -94,8 +94,8 @@ def _struct_members(struct: str) -> set[str]:
 
 
 def test_the_hand_written_c_mirrors_the_cores_state_and_inputs():
-    """vehicle.c's structs hold what Vehicle.snapshot() and Inputs hold: when the core gains a
-    state (a motor lag) or an input (motor commands), this names what vehicle.h lacks."""
+    """vehicle.c's snapshot holds what Vehicle.snapshot() holds: when the core gains a state (a
+    motor lag), this names what vehicle.h lacks. QuadInputs is generated from Inputs."""
     from dataclasses import fields
 
     from quadfmu.core import Inputs, Vehicle
@@ -104,25 +104,25 @@ def test_the_hand_written_c_mirrors_the_cores_state_and_inputs():
     members = _struct_members("QuadSnapshot") | {"held"}  # held = has_held, held_speeds, held_saturated
     assert snapshot <= members, f"QuadSnapshot in vehicle.h lacks {sorted(snapshot - members)}"
     inputs = {f.name for f in fields(Inputs)}
-    c_inputs = _struct_members("QuadInputs")
-    assert inputs == c_inputs, f"QuadInputs in vehicle.h differs from Inputs: {sorted(inputs ^ c_inputs)}"
+    c_inputs = _struct_members("QuadInputs", model.generate()["quad_model.h"])
+    assert inputs == c_inputs, f"QuadInputs in quad_model.h differs from Inputs: {sorted(inputs ^ c_inputs)}"
 
 
 def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(monkeypatch, tmp_path):
     """A formula with `if p.<selector>:` (the X frame's `if frame == X:` is one) is traced once
     per value, and a C dispatcher picks the variant; the sources still compile."""
-    from quadfmu.core.vehicle import Vehicle
+    from quadfmu.core import vehicle
     from quadfmu.native.build import compile_binary, write_sources
 
-    original = Vehicle._wrench
+    original = vehicle.applied_wrench
 
-    def branching(self, w1, w2, w3, w4, inputs):
-        thrust, tx, ty, tz = original(self, w1, w2, w3, w4, inputs)
-        if self.params.ground_contact:  # a Boolean selector: Python control flow on it
+    def branching(p, speeds, efficiency):
+        thrust, tx, ty, tz = original(p, speeds, efficiency)
+        if p.ground_contact:  # a Boolean selector: Python control flow on it
             return thrust, tx, ty, -tz
         return thrust, tx, ty, tz
 
-    monkeypatch.setattr(Vehicle, "_wrench", branching)
+    monkeypatch.setattr(vehicle, "applied_wrench", branching)
     text = function_text("quad_rotor_wrench")
     assert "static void quad_rotor_wrench__frame1__ground_contact0(" in text
     assert "static void quad_rotor_wrench__frame2__ground_contact1(" in text
@@ -131,3 +131,38 @@ def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(monkeypa
     write_sources(tmp_path / "sources")
     compile_binary(tmp_path / "sources", tmp_path / "quad_native.so")
     assert (tmp_path / "quad_native.so").stat().st_size > 10000
+
+
+def test_every_message_reaches_the_c_as_a_format_that_prints_the_same_words():
+    """model.MESSAGES as C format strings: printf (Python's % is C's) gives what str.format gives."""
+    from quadfmu.core.limits import printf_template
+
+    samples = {"h": 1e-12, "t": 0.30000000000000004, "last": 0.1, "stop": 0.05, "start": 1.0, "theta_deg": 89.99,
+               "before_deg": 88.5, "cos": 1.2e-4, "dt": 0.01, "motor_min": 0.15, "error": "boom", "why": "no",
+               "state": (0.0, float("nan")), "max_steps": 7}
+    for name, template in model.MESSAGES.items():
+        text, names = printf_template(template)
+        # a field with a format takes the number; a bare one (%s) the text the C passes: Python's repr
+        values = [samples[n] if spec or isinstance(samples[n], str) else repr(samples[n])
+                  for n, spec in zip(names, _specs(template))]
+        assert text % tuple(values) == template.format(**{n: samples[n] for n in names}), name
+    assert '#define QUAD_STEP_CAP_REASON "needs more than 1000000 internal steps of h = %g s' in \
+        model.generate()["quad_model.h"]
+
+
+def _specs(template: str) -> list[str]:
+    return [m.group(1) or "" for m in re.finditer(r"\{\w+(?::([^}]*))?\}", template)]
+
+
+def test_the_c_names_the_codes_of_core_codes_not_numbers():
+    from pathlib import Path
+
+    from quadfmu.core.codes import Frame, Integrator, Mode
+
+    header = model.generate()["quad_model.h"]
+    for enum, prefix in ((Mode, "QUAD_MODE"), (Integrator, "QUAD_INTEGRATOR"), (Frame, "QUAD_FRAME")):
+        for member in enum:
+            assert f"{prefix}_{member.name} = {int(member)}" in header
+    c = "".join((Path(model.__file__).parent / "c" / name).read_text() for name in ("vehicle.c", "fmi2_quad.c"))
+    assert not re.findall(r"(?:mode|integrator|formulation|frame) [!=]= \d", c)
+    assert not re.findall(r"case \d:", c)

@@ -1,7 +1,8 @@
-"""Class 1 of issue 12: no setting makes unbounded work; sweep --timeout stops a run stuck inside
-one doStep, for both engines, and records it as failed.
+"""No setting makes unbounded work: a run with too many samples is refused, a step that needs more
+than a million internal steps fails at once on either FMU (so a sweep without --timeout ends), and
+sweep --timeout stops a run stuck inside one doStep, for both engines, and records it as failed.
 
-(The FMU's own limit, a million internal steps per doStep, is tested in test_fmi_semantics.py.)
+(The FMUs' own limit on one doStep is tested in tests/fmu/test_fmu_semantics.py.)
 """
 
 from __future__ import annotations
@@ -45,6 +46,15 @@ def test_fmu_run_stuck_inside_one_step_is_killed_and_failed(quad_fmu):
     took = time.monotonic() - t0
     assert row["status"] == "failed" and "timed out after 0.5 s" in row["error"], row
     assert took < 10  # killed, not waited for (the step alone takes tens of seconds)
+
+
+@pytest.mark.parametrize("overrides", [{"h": 1e-12}, {"h": 5e-324}])
+def test_a_run_whose_steps_need_too_much_work_fails_at_once_without_a_timeout(any_fmu, overrides):
+    """h = 1e-12 made one doStep of quad_native.fmu never return, so a sweep without --timeout never ended."""
+    t0 = time.monotonic()
+    row = fmu_task(any_fmu.read_bytes(), fmu_digest(any_fmu), scenario(), 0, overrides)
+    assert row["status"] == "failed" and "needs more than 1000000 internal steps" in row["error"], row
+    assert time.monotonic() - t0 < 60  # refused at the first step, not computed (1e10 steps would be hours)
 
 
 @pytest.mark.slow
