@@ -20,7 +20,7 @@ def _clip_scalar(x, lo, hi):
 
 
 SCALAR = SimpleNamespace(
-    sin=math.sin, cos=math.cos, sqrt=math.sqrt, atan2=math.atan2, asin=math.asin,
+    sin=math.sin, cos=math.cos, sqrt=math.sqrt, atan2=math.atan2, asin=math.asin, exp=math.exp, expm1=math.expm1,
     where=_where_scalar, clip=_clip_scalar, maximum=max, minimum=min, pi=math.pi,
 )
 
@@ -30,7 +30,7 @@ def _array_namespace() -> SimpleNamespace:
     import numpy as np
 
     return SimpleNamespace(
-        sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, asin=np.arcsin,
+        sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, asin=np.arcsin, exp=np.exp, expm1=np.expm1,
         where=np.where, clip=np.clip, maximum=np.maximum, minimum=np.minimum, pi=np.pi,
     )
 

@@ -42,7 +42,7 @@ def command_for_rotor_speed(omega, omega_max, motor_min=0.0, motor_max=1.0, moto
 
 def lag_fraction(dt: float, tau: float) -> float:
     """How far a first-order lag closes the gap to its command in dt: 1 - exp(-dt / tau)."""
-    return 1.0 if tau <= 0.0 else -math.expm1(-dt / tau)
+    return 1.0 if tau <= 0.0 else -SCALAR.expm1(-dt / tau)
 
 
 def lagged_speeds(speeds, commands, dt: float, tau_up: float, tau_down: float) -> tuple:

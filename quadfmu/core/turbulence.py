@@ -62,7 +62,7 @@ def step_noise(seed: int, n: int) -> tuple:
 def _moments(a: float) -> tuple[float, float, float]:
     """J_k = integral over [0, a] of u^k e^(-2u) du, k = 0, 1, 2 (series where the closed form cancels)."""
     if a > 0.5:
-        e = math.exp(-2.0 * a)
+        e = SCALAR.exp(-2.0 * a)
         return 0.5 * (1.0 - e), 0.25 * (1.0 - e * (1.0 + 2.0 * a)), 0.25 * (1.0 - e * (1.0 + 2.0 * a + 2.0 * a * a))
     j = [0.0, 0.0, 0.0]
     term = 1.0  # (-2)^n / n!
@@ -76,17 +76,17 @@ def _moments(a: float) -> tuple[float, float, float]:
 def first_order_coefficients(h: float, tau: float) -> tuple[float, float]:
     """(e, s): z' = e z + s n keeps unit variance for the Dryden u filter."""
     a = h / tau
-    return math.exp(-a), math.sqrt(-math.expm1(-2.0 * a))
+    return SCALAR.exp(-a), SCALAR.sqrt(-SCALAR.expm1(-2.0 * a))
 
 
 def second_order_coefficients(h: float, tau: float) -> tuple[float, float, float, float, float]:
     """(e, a, l11, l21, l22) of the exact step of the Dryden v/w cascade (states scaled by sqrt(tau))."""
     a = h / tau
     j0, j1, j2 = _moments(a)
-    l11 = math.sqrt(j0)
+    l11 = SCALAR.sqrt(j0)
     l21 = j1 / l11
-    l22 = math.sqrt(max(j2 - l21 * l21, 0.0))
-    return math.exp(-a), a, l11, l21, l22
+    l22 = SCALAR.sqrt(max(j2 - l21 * l21, 0.0))
+    return SCALAR.exp(-a), a, l11, l21, l22
 
 
 def coefficients(p: Params) -> tuple:

@@ -45,7 +45,6 @@ WRENCH = Argument("wrench", 4)
 # What the rhs takes (aero.py): the wrench, the air's velocity (ENU) and the sum of the rotor
 # speeds; a variant without drag or ground effect reads the wrench only.
 RHS_INPUT = Argument("u", 8)
-MATH_USERS = (motors, turbulence)  # core modules whose math.* calls take parameters
 # The sensors' state the outputs read (SensorModel): biases, this step's white noise, the GPS fix.
 SENSOR_STATE = (("accel_bias", 3), ("gyro_bias", 3), ("imu_noise", 6), ("baro_noise", 1), ("mag_noise", 3),
                 ("gps", 6))
@@ -136,7 +135,7 @@ class Traced:
         fixed = {k: v for k, v in concrete.items() if isinstance(k, str)}
         graph = Graph({f"p->{n}": n for n in selectors() if n not in fixed})
         graph.conditions = {k[1]: v for k, v in concrete.items() if not isinstance(k, str)}
-        with tracing(MATH_USERS):
+        with tracing():
             p = symbolic_params(graph, fixed)
             args = [a.symbols(graph) for a in self.arguments]
             args = [s[0] if a.size == 1 else s for a, s in zip(self.arguments, args)]

@@ -11,8 +11,9 @@ into fused multiply-adds). Only operations on two constants are folded, in Pytho
 them the way C would.
 
 `tracing()` points the core's elementwise namespace (`backend.SCALAR`, the default `xm` of every
-formula) at functions that accept both floats and Syms, so functions that never take an `xm`
-argument (Vehicle.outputs, say) trace too. Python control flow on a Sym (`if x > 0:`) cannot be
+formula, through which the core also calls exp and expm1 on parameters) at functions that accept
+both floats and Syms, so functions that never take an `xm` argument (Vehicle.outputs, say) trace
+too. Python control flow on a Sym (`if x > 0:`) cannot be
 traced and raises TracingError naming the problem: formulas must use `xm.where`.
 """
 
@@ -22,7 +23,6 @@ import math
 import operator
 from collections.abc import Iterator
 from contextlib import contextmanager
-from types import SimpleNamespace
 
 from ..core import backend
 from .c_expr import inline
@@ -243,20 +243,15 @@ def minimum(*args):
 
 TRACING_FUNCTIONS = {
     "sin": _traced("sin", math.sin), "cos": _traced("cos", math.cos), "sqrt": _traced("sqrt", math.sqrt),
-    "atan2": _traced("atan2", math.atan2), "asin": _traced("asin", math.asin),
+    "atan2": _traced("atan2", math.atan2), "asin": _traced("asin", math.asin), "exp": _traced("exp", math.exp),
+    "expm1": _traced("expm1", math.expm1),
     "where": where, "clip": clip, "maximum": maximum, "minimum": minimum,
 }
 
 
-# What core modules that call `math.*` on parameters (motor lag, Dryden coefficients) see while tracing.
-TRACING_MATH = SimpleNamespace(pi=math.pi, inf=math.inf, **{
-    name: _traced(name, getattr(math, name)) for name in ("sin", "cos", "sqrt", "exp", "expm1", "log", "atan2")})
-
-
 @contextmanager
-def tracing(math_users: tuple = ()) -> Iterator[None]:
-    """While active, backend.SCALAR's functions accept Syms (floats still work as before), and so
-    does `math` as the modules `math_users` see it."""
+def tracing() -> Iterator[None]:
+    """While active, backend.SCALAR's functions accept Syms (floats still work as before)."""
     saved = {name: getattr(backend.SCALAR, name) for name in TRACING_FUNCTIONS}
     missing = set(vars(backend.SCALAR)) - set(saved) - {"pi"}
     if missing:
@@ -264,11 +259,7 @@ def tracing(math_users: tuple = ()) -> Iterator[None]:
     try:
         for name, fn in TRACING_FUNCTIONS.items():
             setattr(backend.SCALAR, name, fn)
-        for module in math_users:
-            module.math = TRACING_MATH
         yield
     finally:
         for name, fn in saved.items():
             setattr(backend.SCALAR, name, fn)
-        for module in math_users:
-            module.math = math

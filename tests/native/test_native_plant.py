@@ -1,4 +1,4 @@
-"""quad_native.fmu against quad.fmu for what plant mode (issue 9) and the air model (issue 13)
+"""quad_native.fmu against quad.fmu for what plant mode and the air model
 added: mode 3 motor commands through the thrust curve with motor lag, the X frame and mirrored
 spin, every sensor output ideal and with seeded noise, drag, wind inputs, Dryden turbulence
 and ground effect, and a bit-exact rollback of the noise and turbulence state.
