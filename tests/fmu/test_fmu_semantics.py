@@ -162,23 +162,16 @@ def _deserialize(quad: Quad, data: bytes):
 
 @pytest.mark.parametrize("garbage", [b"\x00\xff garbage", b"[1, 2, 3]", b'{"values": 3}', b"",
                                      b'{"format": 2, "values": {}, "phase": "stepping"}', bytes(range(256)) * 64])
-def test_deserialising_garbage_is_refused_with_a_reason_and_the_state_is_kept(any_quad, garbage):
-    """Refused where the FMU can: at fmi2DeSerializeFMUstate with fmi2Error, or (pythonfmu answers
-    fmi2OK there) at fmi2SetFMUstate, the reason logged; never fmi2Fatal, and nothing changes."""
+def test_deserialising_garbage_is_an_error_and_the_state_is_kept(any_quad, garbage):
     any_quad.start()
     any_quad.run(0.1, DT)
     before = any_quad.get("z", "vz", "phi")
     mark = len(MESSAGES)
-    try:
-        status, state = _deserialize(any_quad, garbage)
-    except FMICallException as error:  # fmpy raises on any status but fmi2OK
-        status, state = error.status, None
-    assert status == FMI_ERROR if any_quad.native else status in (0, FMI_ERROR), status
-    if status == 0:
-        any_quad.slave.setFMUstate(state)
-        any_quad.slave.freeFMUstate(state)
+    with pytest.raises(FMICallException) as failure:  # fmpy raises on any non-OK status
+        _deserialize(any_quad, garbage)
+    assert failure.value.status == FMI_ERROR
     errors = any_quad.errors_since(mark)
-    assert errors and ("fmi2DeSerializeFMUstate" in errors[-1] or "fmi2SetFMUstate refused" in errors[-1]), errors
+    assert errors and errors[-1].startswith("fmi2DeSerializeFMUstate refused: "), errors
     assert any_quad.get("z", "vz", "phi") == before
     any_quad.run(0.2, DT)
 

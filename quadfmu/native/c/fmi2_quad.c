@@ -441,7 +441,7 @@ static fmi2Status check_saved(Instance *m, const Saved *saved, const char *call)
 static fmi2Status check_bytes(Instance *m, Saved *probe)
 {
     char message[QUAD_MESSAGE_SIZE];
-    const char *call = "fmi2DeSerializeFMUstate";
+    const char *call = "fmi2DeSerializeFMUstate refused";
     if (check_saved(m, probe, call) != fmi2OK) return fmi2Error;
     if (probe->phase != INSTANTIATED && probe->phase != INITIALISATION && probe->phase != STEPPING &&
         probe->phase != TERMINATED)
@@ -509,7 +509,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     Saved probe;
     if (!m) return fmi2Error;
     if (!bytes || !state || size != sizeof(Saved))
-        return ERROR(m, "fmi2DeSerializeFMUstate: %zu bytes; a state of this build has %zu", size, sizeof(Saved));
+        return ERROR(m, "fmi2DeSerializeFMUstate refused: %zu bytes; a state of this build has %zu", size,
+                     sizeof(Saved));
     memcpy(&probe, bytes, sizeof probe);
     if (check_bytes(m, &probe) != fmi2OK) return fmi2Error;
     Saved *saved = *state ? (Saved *)*state : (Saved *)malloc(sizeof *saved);
