@@ -1,134 +1,339 @@
-"""Benchmark of plant mode: real PX4 and ArduCopter SITL flying quad.fmu.
+"""Benchmark of plant mode: real PX4 and ArduCopter SITL on their own physics, on quad.fmu and on
+quad_native.fmu, side by side in one run.
 
-    python benchmarks/autopilots.py [--fmu quad.fmu] [--hover 60] [--paced 20]
+    python benchmarks/autopilots.py [--seconds 20] [--only px4|ardupilot] [--json FILE]
 
-For each autopilot, in a private network and mount namespace (needs root for `unshare`):
-1. --speed 0: take off, then hover `--hover` s of simulation time; simulated seconds per wall
-   second during the hover (goals: PX4 at 250 Hz >= 5x, ArduCopter at 1200 Hz >= 3x).
-2. --speed 1: the same hover for `--paced` s; the plant's CPU time as a share of one core
-   (goal <= 25 %).
-3. The floor under both: the CPU one side of a blocking UDP ping-pong between two processes spends
-   per round trip (what each lockstep frame costs the plant before any physics), blocking in
-   select as the plant does at --speed 1, and polling as it does at --speed 0.
-The plant runs as users run it, `mavbridge --autopilot ...` in its own process; simulated time is
-read from the autopilot's telemetry (time_boot_ms), the plant's CPU from /proc. The flights are
-tests/plant/sitl_flight.py's `hover-process` scenario; the binaries are shared/sitl's.
+For each autopilot, each in a private network and mount namespace (needs root for `unshare`):
+1. its own physics (PX4: SIH, airframe 10040 with PX4_SIM_SPEED_FACTOR; ArduCopter: `--model quad
+   --speedup 100`), then the plant, `mavbridge --autopilot ... --speed 0`, with quad.fmu and with
+   quad_native.fmu; each idle (disarmed on the ground) and in a hover, for `--seconds` of
+   simulation time. Figure: simulated seconds per wall second from the autopilot's own
+   telemetry (time_boot_ms), and its ratio to the own-physics figure of the same flight.
+2. with the plant at --speed 1, idle: the plant's CPU time as a share of one core.
+3. where each frame's wall time goes in the plant (from its statistics, read at the start and the
+   end of the measured window): receive, decode, FMU set / step / get, sensor conversion, encode,
+   send, waiting for the autopilot, and the rest of the loop.
+The load average is printed beside the figures: on a shared machine they move with it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
-import resource
-import select
-import socket
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-FLIGHT = REPO / "tests" / "plant" / "sitl_flight.py"
-GOALS = {"px4": 5.0, "ardupilot": 3.0}
+# The SITL binaries: $QUADFMU_SITL, else shared/sitl beside the checkout (or beside its parent).
+SITL = Path(os.environ.get("QUADFMU_SITL") or next(
+    (d for d in (REPO.parent / "shared" / "sitl", REPO.parents[1] / "shared" / "sitl") if d.is_dir()),
+    REPO.parent / "shared" / "sitl"))
+PHYSICS = ("own", "quad", "native")
+# What the plant should reach (simulated seconds per wall second at --speed 0, and the plant's
+# share of a core at --speed 1).
+GOALS = {("px4", "native"): 15.0, ("px4", "quad"): 10.0, ("ardupilot", "native"): 12.0, ("ardupilot", "quad"): 6.0}
+CPU_GOAL = 0.10
+SIH_AIRFRAME, SIH_SPEED = 10040, 50
+HEIGHT = {"px4": 2.5, "ardupilot": 5.0}
+AP_GUIDED = 4
+PHASES = ("receive", "decode", "fmu_set", "fmu_step", "fmu_get", "convert", "encode", "send", "wait", "loop")
 
 
-def hover(fmu: Path, autopilot: str, speed: float, seconds: float) -> dict:
-    env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
-    cmd = ["unshare", "-n", "-m", sys.executable, str(FLIGHT), "hover-process", "--autopilot", autopilot, "--fmu",
-           str(fmu),
-           "--speed", str(speed), "--hover", str(seconds)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+# --- one case, inside its namespace ------------------------------------------------------------
+class Telemetry:
+    """The autopilot's ground-station link (pymavlink) with a reader thread: the latest of each message."""
+
+    def __init__(self, url: str) -> None:
+        from pymavlink import mavutil
+
+        self.mavutil = mavutil
+        self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, dialect="common")
+        self.latest: dict = {}
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                m = self.conn.recv_match(blocking=True, timeout=0.2)
+            except OSError:
+                time.sleep(0.1)
+                continue
+            if m is not None and m.get_type() != "BAD_DATA":
+                self.latest[m.get_type()] = m
+                if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                    self.latest["AUTOPILOT_HEARTBEAT"] = m
+
+    def clock(self) -> float:
+        """The autopilot's time since boot (s), from its latest message that carries one."""
+        stamps = [m.time_boot_ms for m in list(self.latest.values()) if hasattr(m, "time_boot_ms")]
+        return max(stamps) / 1000.0 if stamps else 0.0
+
+    def altitude(self) -> float:
+        m = self.latest.get("GLOBAL_POSITION_INT")
+        return m.relative_alt / 1000.0 if m else 0.0
+
+    def armed(self) -> bool:
+        hb = self.latest.get("AUTOPILOT_HEARTBEAT")
+        return bool(hb and hb.base_mode & 128)
+
+    def command(self, command: int, *params: float) -> None:
+        params = (list(params) + [0.0] * 7)[:7]
+        self.conn.mav.command_long_send(1, 1, command, 0, *params)
+
+    def close(self) -> None:
+        self._stop.set()
+        self.thread.join(timeout=2)
+        self.conn.close()
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _until(what: str, condition, timeout: float, procs, every=None) -> None:
+    deadline, next_try = time.monotonic() + timeout, 0.0
+    while not condition():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{what}: not within {timeout} s")
+        for proc in procs:
+            if proc.poll() is not None:
+                raise RuntimeError(f"{what}: {proc.args[0]} exited with {proc.returncode}")
+        if every is not None and time.monotonic() > next_try:
+            every()
+            next_try = time.monotonic() + 1.0
+        time.sleep(0.02)
+
+
+def _plant_stats(plant: subprocess.Popen, path: Path, timeout: float = 10.0) -> dict:
+    """The plant's statistics now (SIGUSR1 has it write them)."""
+    before = path.stat().st_mtime_ns if path.exists() else 0
+    plant.send_signal(signal.SIGUSR1)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and path.stat().st_mtime_ns != before:
+            return json.loads(path.read_text())
+        time.sleep(0.01)
+    raise RuntimeError("the plant wrote no statistics")
+
+
+def _frame_costs(first: dict, last: dict) -> dict:
+    """Microseconds per frame in each phase between two statistics of the plant."""
+    n0, n1 = sum(v["frames"] for v in first["vehicles"]), sum(v["frames"] for v in last["vehicles"])
+    if n1 <= n0:
+        return {}
+    return {k: (last["frame_us"][k] * n1 - first["frame_us"][k] * n0) / (n1 - n0) for k in PHASES}
+
+
+def run_case(case: dict) -> dict:
+    """One flight: start what the case names, fly it, measure the window."""
+    from mavbridge.plant.launch import default_ardupilot_defaults, start_ardupilot, start_px4, stop_process
+    from mavbridge.plant.profiles import PLUS
+
+    autopilot, physics, speed = case["autopilot"], case["physics"], case["speed"]
+    tmp = Path(tempfile.mkdtemp(prefix="bench_", dir="/tmp"))
+    procs: list[subprocess.Popen] = []
+    plant = None
+    stats_path = tmp / "stats.json"
+    link = None
+    try:
+        if physics != "own":
+            env = dict(os.environ, PYTHONPATH=case.get("plant_tree") or str(REPO))
+            plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", autopilot, "--fmu",
+                                      case["fmu"], "--speed", str(speed), "-q", "--stats-json", str(stats_path)],
+                                     stdout=open(tmp / "plant.log", "w"), stderr=subprocess.STDOUT, env=env)  # noqa: SIM115
+            procs.append(plant)
+        if autopilot == "px4":
+            if physics == "own":
+                procs.append(start_px4(SITL / "px4", 0, tmp, airframe=SIH_AIRFRAME,
+                                       env={"PX4_SIM_SPEED_FACTOR": str(SIH_SPEED)}))
+            else:
+                procs.append(start_px4(SITL / "px4", 0, tmp))
+            link = Telemetry("udpin:127.0.0.1:14550")
+        else:
+            binary = SITL / "ardupilot" / "arducopter"
+            defaults = default_ardupilot_defaults(binary, PLUS)
+            speedup = 100.0 if speed == 0 else speed
+            procs.append(start_ardupilot(binary, 0, tmp, defaults, speedup, model="quad" if physics == "own"
+                                         else "JSON:127.0.0.1"))
+            time.sleep(0.5)
+            link = Telemetry("tcp:127.0.0.1:5760")
+        mav = link.mavutil.mavlink
+        _until("heartbeat", lambda: "AUTOPILOT_HEARTBEAT" in link.latest, 120, procs)
+        if autopilot == "ardupilot":  # its telemetry streams start when a ground station asks for them
+            link.conn.mav.request_data_stream_send(1, 1, mav.MAV_DATA_STREAM_ALL, 10, 1)
+        if case["flight"] == "hover":
+            if autopilot == "ardupilot":  # a mode asked for before start-up settles (~5 s) is replaced
+                _until("settled", lambda: link.clock() > 6.0, 120, procs)
+                _until("GUIDED", lambda: link.latest["AUTOPILOT_HEARTBEAT"].custom_mode == AP_GUIDED, 120, procs,
+                       every=lambda: link.conn.mav.set_mode_send(1, 1, AP_GUIDED))
+            _until("armed", link.armed, 240, procs,
+                   every=lambda: link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+            if autopilot == "px4":
+                link.command(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+            else:
+                link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, HEIGHT[autopilot])
+            _until("airborne", lambda: link.altitude() > HEIGHT[autopilot] - 0.3, 180, procs)
+            time.sleep(0.5)
+        else:
+            _until("booted", lambda: link.clock() > 8.0, 120, procs)
+        load = os.getloadavg()[0]
+        first = _plant_stats(plant, stats_path) if plant else None
+        t0, wall0 = link.clock(), time.monotonic()
+        cpu0 = {p.pid: _cpu_seconds(p.pid) for p in procs}
+        worst = 0.0
+        while link.clock() - t0 < case["seconds"]:
+            if time.monotonic() - wall0 > 600:
+                raise RuntimeError("the window did not end within 600 s")
+            if case["flight"] == "hover":
+                worst = max(worst, abs(link.altitude() - HEIGHT[autopilot]))
+            time.sleep(0.02)
+        sim, wall = link.clock() - t0, time.monotonic() - wall0
+        cpu = {p.pid: (_cpu_seconds(p.pid) - cpu0[p.pid]) / wall for p in procs}
+        result = {**case, "ok": True, "sim": sim, "wall": wall, "real_time_factor": sim / wall, "load": load,
+                  "hover_error": worst, "autopilot_cpu": cpu[procs[-1].pid],
+                  "plant_cpu": cpu[plant.pid] if plant else None}
+        if plant:
+            last = _plant_stats(plant, stats_path)
+            result["frame_us"] = _frame_costs(first, last)
+            frames = sum(v["frames"] for v in last["vehicles"]) - sum(v["frames"] for v in first["vehicles"])
+            result["plant_cpu_us_per_frame"] = 1e6 * cpu[plant.pid] * wall / frames if frames else None
+        return result
+    except Exception as error:  # noqa: BLE001 - reported with the logs
+        logs = "\n".join(p.read_text(errors="replace")[-1500:] for p in sorted(tmp.rglob("*.log")))
+        return {**case, "ok": False, "error": f"{type(error).__name__}: {error}", "logs": logs}
+    finally:
+        if link is not None:
+            link.close()
+        for p in reversed(procs):
+            stop_process(p, timeout=3.0)
+
+
+def inside(case_json: str) -> int:
+    """In the namespace: loopback up, a /tmp of our own (PX4 keeps lock files there), the case."""
+    subprocess.run(["ip", "link", "set", "lo", "up"], check=True)
+    subprocess.run(["mount", "-t", "tmpfs", "tmpfs", "/tmp"], check=True)
+    print("RESULT " + json.dumps(run_case(json.loads(case_json))), flush=True)
+    return 0
+
+
+def case(**kw) -> dict:
+    cmd = ["unshare", "-n", "-m", sys.executable, str(Path(__file__).resolve()), "--case", json.dumps(kw)]
+    env = dict(os.environ, PYTHONPATH=str(REPO), QUADFMU_SITL=str(SITL))
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    except subprocess.TimeoutExpired:
+        return {**kw, "ok": False, "error": "timed out"}
     lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
     if not lines:
-        raise RuntimeError(f"{autopilot}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
-    result = json.loads(lines[-1][7:])
-    if not result["ok"]:
-        raise RuntimeError(f"{autopilot}: {result['error']}\n{result.get('logs', '')[-2000:]}")
-    return result
+        return {**kw, "ok": False, "error": f"no result\n{proc.stdout[-1500:]}\n{proc.stderr[-1500:]}"}
+    return json.loads(lines[-1][len("RESULT "):])
 
 
-CLIENT = """
-import socket, sys
-port, n = int(sys.argv[1]), int(sys.argv[2])
-c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-c.settimeout(5)
-for _ in range(n):
-    c.sendto(bytes(40), ("127.0.0.1", port))
-    c.recvfrom(4096)
-"""
+# --- the whole benchmark --------------------------------------------------------------------------
+def _fmus(args, tmp: Path) -> dict:
+    sys.path.insert(0, str(REPO))
+    from quadfmu.fmu.build import build_quad
 
+    fmus = {"quad": args.fmu or build_quad(tmp / "quad.fmu")}
+    if args.native_fmu:
+        fmus["native"] = args.native_fmu
+    else:
+        from quadfmu.native.build import build_native
 
-def round_trip_cost(poll: bool, n: int = 20000) -> tuple[float, float]:
-    """(round trips per second, this side's CPU us per round trip) of a UDP ping-pong with a
-    client process; this side answers each datagram with a 300-byte one, as the plant does."""
-    server = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    server.bind(("127.0.0.1", 0))
-    server.setblocking(False)
-    client = subprocess.Popen([sys.executable, "-c", CLIENT, str(server.getsockname()[1]), str(n)])
-    usage, start, answered = resource.getrusage(resource.RUSAGE_SELF), time.monotonic(), 0
-    try:
-        while answered < n and time.monotonic() - start < 60:
-            if not poll:
-                select.select([server], [], [], 1.0)
-            try:
-                _, address = server.recvfrom(2048)
-            except BlockingIOError:
-                continue
-            server.sendto(bytes(300), address)
-            answered += 1
-    finally:
-        client.wait(timeout=60)
-        server.close()
-    wall, after = time.monotonic() - start, resource.getrusage(resource.RUSAGE_SELF)
-    cpu = after.ru_utime - usage.ru_utime + after.ru_stime - usage.ru_stime
-    return answered / wall, 1e6 * cpu / max(answered, 1)
+        fmus["native"] = build_native(tmp / "quad_native.fmu")
+    return {k: str(Path(v).resolve()) for k, v in fmus.items()}
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=20.0, help="s of simulation time measured per flight")
+    p.add_argument("--paced", type=float, default=10.0, help="s of simulation time measured at --speed 1")
+    p.add_argument("--only", choices=("px4", "ardupilot"), help="one autopilot")
+    p.add_argument("--physics", nargs="+", choices=PHYSICS, default=list(PHYSICS))
+    p.add_argument("--flights", nargs="+", choices=("idle", "hover"), default=["idle", "hover"])
     p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
-    p.add_argument("--hover", type=float, default=60.0, help="s of hover at --speed 0")
-    p.add_argument("--paced", type=float, default=20.0, help="s of hover at --speed 1")
+    p.add_argument("--native-fmu", type=Path, help="quad_native.fmu (default: built from this tree)")
+    p.add_argument("--plant-tree", type=Path, help="run the plant from this checkout instead (to compare a change)")
     p.add_argument("--json", type=Path, help="also write the figures here")
+    p.add_argument("--case", help=argparse.SUPPRESS)
     args = p.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        fmu = args.fmu
-        if fmu is None:
-            sys.path.insert(0, str(REPO))
-            from quadfmu.fmu.build import build_quad
-
-            fmu = build_quad(Path(tmp) / "quad.fmu")
-        figures = {}
-        for autopilot in ("px4", "ardupilot"):
-            fast = hover(fmu, autopilot, 0.0, args.hover)
-            paced = hover(fmu, autopilot, 1.0, args.paced)
-            figures[autopilot] = {
-                "rate_hz": 250 if autopilot == "px4" else 1200,
-                "real_time_factor_speed0": fast["real_time_factor"], "goal": GOALS[autopilot],
-                "plant_cpu_per_sim_second": fast["plant_cpu_share"] / fast["real_time_factor"],
-                "plant_cpu_share_speed1": paced["plant_cpu_share"],
-                "real_time_factor_speed1": paced["real_time_factor"],
-                "hover_error_m": max(fast["hover_error"], paced["hover_error"]),
-            }
-    print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores: above 2, other work shares the machine)")
-    print(f"{'autopilot':<10} {'physics':>8} {'speed 0: sim s / wall s':>24} {'goal':>6} "
-          f"{'speed 1: plant CPU':>19} {'rtf':>6} {'hover err':>10}")
-    for name, f in figures.items():
-        print(f"{name:<10} {f['rate_hz']:>6} Hz {f['real_time_factor_speed0']:>23.2f}x {f['goal']:>5.0f}x "
-              f"{100 * f['plant_cpu_share_speed1']:>18.1f}% {f['real_time_factor_speed1']:>6.3f} "
-              f"{f['hover_error_m']:>9.2f}m")
-    print("plant CPU per simulated second at speed 0: "
-          + ", ".join(f"{n} {1e3 * f['plant_cpu_per_sim_second']:.0f} ms" for n, f in figures.items()))
-    for poll in (False, True):
-        rate, cpu = round_trip_cost(poll)
-        figures[f"udp_round_trip_{'polling' if poll else 'blocking'}"] = {"per_second": rate, "cpu_us": cpu}
-        print(f"UDP ping-pong with another process, {'polling' if poll else 'blocking in select'}: "
-              f"{rate:,.0f} round trips/s, {cpu:.0f} us of this side's CPU each")
+    if args.case:
+        return inside(args.case)
+    autopilots = [args.only] if args.only else ["px4", "ardupilot"]
+    load_before = os.getloadavg()
+    # Outside /tmp: each case mounts a /tmp of its own.
+    with tempfile.TemporaryDirectory(dir="/var/tmp") as tmp:
+        fmus = _fmus(args, Path(tmp))
+        tree = str(args.plant_tree.resolve()) if args.plant_tree else None
+        results = []
+        for autopilot in autopilots:
+            for flight in args.flights:
+                for physics in args.physics:
+                    results.append(case(autopilot=autopilot, physics=physics, flight=flight, speed=0,
+                                        seconds=args.seconds, fmu=fmus.get(physics), plant_tree=tree))
+                    _progress(results[-1])
+            for physics in (x for x in args.physics if x != "own"):
+                results.append(case(autopilot=autopilot, physics=physics, flight="idle", speed=1,
+                                    seconds=args.paced, fmu=fmus[physics], plant_tree=tree))
+                _progress(results[-1])
+    report(results, load_before)
     if args.json:
-        args.json.write_text(json.dumps(figures, indent=1))
-    return 0
+        args.json.write_text(json.dumps({"load_before": load_before, "load_after": os.getloadavg(),
+                                         "cores": os.cpu_count(), "results": results}, indent=1))
+    return 0 if all(r["ok"] for r in results) else 1
+
+
+def _progress(r: dict) -> None:
+    what = f"{r['autopilot']} {r['physics']} {r['flight']} speed {r['speed']:g}"
+    if r["ok"]:
+        print(f"  {what}: {r['real_time_factor']:.2f}x (load {r['load']:.1f})", file=sys.stderr, flush=True)
+    else:
+        print(f"  {what}: FAILED {r['error']}\n{r.get('logs', '')[-1500:]}", file=sys.stderr, flush=True)
+
+
+def report(results: list[dict], load_before: tuple) -> None:
+    print(f"machine: {os.cpu_count()} cores; load average {load_before[0]:.1f} before, "
+          f"{os.getloadavg()[0]:.1f} after (above the core count, other work shares the machine)")
+    fast = {(r["autopilot"], r["physics"], r["flight"]): r for r in results if r["speed"] == 0}
+    print(f"\n{'autopilot':<10} {'flight':<6} {'physics':<8} {'sim s/wall s':>12} {'of own':>7} {'goal':>6} "
+          f"{'plant CPU':>9} {'autopilot CPU':>13} {'load':>5}")
+    for (autopilot, physics, flight), r in fast.items():
+        if not r["ok"]:
+            print(f"{autopilot:<10} {flight:<6} {physics:<8} FAILED: {r['error'].splitlines()[0]}")
+            continue
+        own = fast.get((autopilot, "own", flight))
+        ratio = r["real_time_factor"] / own["real_time_factor"] if own and own["ok"] and physics != "own" else None
+        goal = GOALS.get((autopilot, physics))
+        ratio_text = f"{ratio:.2f}" if ratio else ""
+        goal_text = f"{goal:g}x" if goal else ""
+        cpu_text = "" if r["plant_cpu"] is None else f"{100 * r['plant_cpu']:.0f} %"
+        print(f"{autopilot:<10} {flight:<6} {physics:<8} {r['real_time_factor']:>11.2f}x {ratio_text:>7} "
+              f"{goal_text:>6} {cpu_text:>9} {100 * r['autopilot_cpu']:>11.0f} % {r['load']:>5.1f}")
+    print(f"\nat --speed 1 (idle): the plant's share of one core (goal <= {100 * CPU_GOAL:.0f} %)")
+    for r in results:
+        if r["speed"] == 1:
+            text = f"{100 * r['plant_cpu']:.1f} %, {r['real_time_factor']:.3f}x real time" if r["ok"] else "FAILED"
+            print(f"  {r['autopilot']:<10} {r['physics']:<8} {text}")
+    print("\nwhere a frame's wall time goes in the plant, us per frame at --speed 0 (and the plant's CPU time "
+          "per frame: on a loaded machine the difference is time the plant waited for a core)")
+    print(f"{'autopilot':<10} {'flight':<6} {'physics':<8} " + " ".join(f"{k:>8}" for k in PHASES)
+          + f" {'total':>8} {'CPU':>8}")
+    for (autopilot, physics, flight), r in fast.items():
+        costs = r.get("frame_us") if r["ok"] else None
+        if costs:
+            cpu = r.get("plant_cpu_us_per_frame")
+            print(f"{autopilot:<10} {flight:<6} {physics:<8} " + " ".join(f"{costs[k]:>8.1f}" for k in PHASES)
+                  + f" {sum(costs.values()):>8.1f} {'' if cpu is None else f'{cpu:.1f}':>8}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,10 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from quadfmu.core.codes import Frame
+
 PX4_AIRFRAME = 10016  # none_iris: quad X with no Gazebo (4001 needs Gazebo in SITL)
+JSON_MODEL = "JSON:127.0.0.1"  # ArduPilot SITL's physics over the JSON interface: the plant
 
 
 def prepare_px4(source: Path, workdir: Path) -> Path:
@@ -51,13 +54,15 @@ def read_param_file(path: Path) -> dict[str, str]:
 
 
 def start_px4(source: Path, instance: int, workdir: Path, params: dict | None = None,
-              log_path: Path | None = None) -> subprocess.Popen:
-    """PX4 SITL instance `instance` (airframe 10016) with PX4_PARAM_<NAME> overrides."""
+              log_path: Path | None = None, airframe: int = PX4_AIRFRAME,
+              env: dict | None = None) -> subprocess.Popen:
+    """PX4 SITL instance `instance` (airframe 10016 unless told) with PX4_PARAM_<NAME> overrides
+    and further environment variables `env` (PX4_SIM_SPEED_FACTOR, say)."""
     workdir = Path(workdir)
     px4 = workdir / "px4" / "bin" / "px4"
     if not px4.exists():
         px4 = prepare_px4(source, workdir)
-    env = dict(os.environ, PX4_SYS_AUTOSTART=str(PX4_AIRFRAME))
+    env = dict(os.environ, **(env or {}), PX4_SYS_AUTOSTART=str(airframe))
     env.update({f"PX4_PARAM_{name}": str(value) for name, value in (params or {}).items()})
     log = open(log_path or workdir / f"px4-{instance}.log", "w")  # noqa: SIM115 - the child owns it
     try:
@@ -68,8 +73,8 @@ def start_px4(source: Path, instance: int, workdir: Path, params: dict | None = 
 
 
 def ardupilot_command(binary: Path, instance: int, defaults: list[Path], speedup: float,
-                      home: tuple | None = None) -> list[str]:
-    cmd = [str(binary), "--model", "JSON:127.0.0.1", "--speedup", f"{speedup:g}", "-w",
+                      home: tuple | None = None, model: str = JSON_MODEL) -> list[str]:
+    cmd = [str(binary), "--model", model, "--speedup", f"{speedup:g}", "-w",
            "--defaults", ",".join(str(d) for d in defaults), "-I", str(instance), "--serial0", "tcp:0"]
     if home is not None:
         cmd += ["--home", ",".join(f"{v:.9g}" for v in (*home, 0.0))]
@@ -79,7 +84,7 @@ def ardupilot_command(binary: Path, instance: int, defaults: list[Path], speedup
 def default_ardupilot_defaults(binary: Path, frame: int) -> list[Path]:
     """ArduCopter's stock copter.parm (plus), with copter-X.parm on top for the X frame."""
     params = Path(binary).resolve().parent / "params"
-    files = [params / "copter.parm"] + ([params / "copter-X.parm"] if frame == 2 else [])
+    files = [params / "copter.parm"] + ([params / "copter-X.parm"] if frame == Frame.X else [])
     for f in files:
         if not f.is_file():
             raise FileNotFoundError(f"ArduCopter defaults {str(f)!r} not found")
@@ -87,8 +92,10 @@ def default_ardupilot_defaults(binary: Path, frame: int) -> list[Path]:
 
 
 def start_ardupilot(binary: Path, instance: int, workdir: Path, defaults: list[Path], speedup: float = 1.0,
-                    home: tuple | None = None, log_path: Path | None = None) -> subprocess.Popen:
-    """ArduCopter SITL instance `instance` on the JSON interface, in its own working directory."""
+                    home: tuple | None = None, log_path: Path | None = None,
+                    model: str = JSON_MODEL) -> subprocess.Popen:
+    """ArduCopter SITL instance `instance` in its own working directory, on the JSON interface
+    (the plant's) unless another SITL model is named (`quad`: ArduPilot's own physics)."""
     workdir = Path(workdir) / f"ardupilot{instance}"
     workdir.mkdir(parents=True, exist_ok=True)
     binary = Path(binary)
@@ -96,7 +103,7 @@ def start_ardupilot(binary: Path, instance: int, workdir: Path, defaults: list[P
         raise PermissionError(f"ArduCopter binary {str(binary)!r} is not executable")
     log = open(log_path or workdir / "arducopter.log", "w")  # noqa: SIM115 - the child owns it
     try:
-        return subprocess.Popen(ardupilot_command(binary, instance, defaults, speedup, home), cwd=str(workdir),
+        return subprocess.Popen(ardupilot_command(binary, instance, defaults, speedup, home, model), cwd=str(workdir),
                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     finally:
         log.close()

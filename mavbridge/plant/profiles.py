@@ -18,7 +18,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-PLUS, X = 1, 2
+from quadfmu.core.codes import Frame, Mode
+
+PLUS, X = Frame.PLUS, Frame.X
 FRAME_NAMES = {"plus": PLUS, "x": X}
 
 
@@ -26,7 +28,7 @@ FRAME_NAMES = {"plus": PLUS, "x": X}
 class Profile:
     name: str
     default_vehicle: str  # a quadfmu.vehicles preset the autopilot's stock parameters fly
-    default_frame: int
+    default_frame: Frame
     rate: float  # Hz, physics steps per second of simulation time
     port_base: int  # the plant's port for instance 0
     port_step: int  # port offset per instance
@@ -34,15 +36,15 @@ class Profile:
     spin: dict = field(default_factory=dict)  # frame -> the FMU's spin_direction
     curve: dict = field(default_factory=dict)  # FMU motor curve parameters (quadfmu/core/motors.py)
     sensor_noise: bool = False  # the default: PX4 needs noise, ArduPilot makes its own sensors
-    # The FMU outputs its protocol sends, read after every step (each one read costs a few us).
+    # The FMU outputs its protocol sends, read after every step; its encoders index them by position.
     outputs: tuple[str, ...] = ()
 
     def port(self, instance: int) -> int:
         return self.port_base + self.port_step * instance
 
-    def fmu_values(self, frame: int) -> dict:
+    def fmu_values(self, frame: Frame) -> dict:
         """FMU start values this autopilot's motor layout and output curve need."""
-        return {"mode": 3, "frame": frame, "spin_direction": self.spin[frame], **self.curve}
+        return {"mode": int(Mode.MOTORS), "frame": int(frame), "spin_direction": self.spin[frame], **self.curve}
 
 
 PX4 = Profile(
@@ -64,9 +66,12 @@ ARDUPILOT = Profile(
     # for a thrust-linearised a, assuming thrust (1 - MOT_THST_EXPO) a + MOT_THST_EXPO a^2: its defaults.
     curve={"motor_min": 0.15, "motor_max": 0.95, "motor_expo": 0.65},
     # The JSON state: IMU, position, velocity, attitude (ArduPilot makes GPS, baro and compass itself).
-    outputs=("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "vx", "vy", "vz", "qw", "qx", "qy", "qz"),
+    outputs=("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "x", "y", "z", "vx", "vy", "vz",
+             "qw", "qx", "qy", "qz"),
 )
 PROFILES = {p.name: p for p in (PX4, ARDUPILOT)}
 
-# ArduPilot SITL's default home (its --home); the plant's GPS and barometer outputs use the same.
+# The autopilots' default homes (lat, lon, alt): ArduPilot SITL's --home, PX4's simulator default.
+# The plant's GPS, barometer and magnetic field are made for the same place.
 ARDUPILOT_HOME = (-35.363262, 149.165237, 584.0)
+PX4_HOME = (47.397742, 8.545594, 488.0)

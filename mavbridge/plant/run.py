@@ -46,6 +46,13 @@ def launch(plant: Plant, args: argparse.Namespace, workdir: Path) -> list[subpro
     return procs
 
 
+def _write_stats(path: Path, stats: dict) -> None:
+    """Whole or not at all: a reader never sees half a file."""
+    part = path.with_name(path.name + ".part")
+    part.write_text(json.dumps(stats, indent=1))
+    part.replace(path)
+
+
 def run_plant(args: argparse.Namespace) -> int:
     try:
         plant = Plant(plant_options(args))
@@ -68,12 +75,15 @@ def run_plant(args: argparse.Namespace) -> int:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous[sig] = signal.signal(sig, lambda *_: plant.stop())
+            if args.stats_json:  # SIGUSR1: the statistics so far, now (a benchmark reads them mid-flight)
+                previous[signal.SIGUSR1] = signal.signal(signal.SIGUSR1,
+                                                         lambda *_: _write_stats(args.stats_json, plant.stats()))
         plant.run()
         stats = plant.stats()
         log.info("stopped at t = %.3f s sim after %.3f s wall (real-time factor %.3f, plant CPU %.0f %%)",
                  stats["sim_time"], stats["wall_time"], stats["real_time_factor"], 100 * stats["cpu_share"])
         if args.stats_json:
-            args.stats_json.write_text(json.dumps(stats, indent=1))
+            _write_stats(args.stats_json, stats)
         return 0
     except (OSError, ValueError) as error:
         print(f"mavbridge: {error}", flush=True)

@@ -22,10 +22,11 @@ from mavbridge_gcs import free_port
 
 from mavbridge.codec import Decoder, Encoder
 from mavbridge.dialect import mavlink as M
-from mavbridge.plant.ardupilot import parse_servo_packet, state_json
+from mavbridge.plant.ardupilot import parse_servo_packet, state_fields, state_json
 from mavbridge.plant.lockstep import Plant, PlantOptions
+from mavbridge.plant.mavframe import HIL_GPS, HIL_SENSOR, HIL_STATE_QUATERNION, FrameWriter, actuator_frames
 from mavbridge.plant.profiles import ARDUPILOT, PLUS, PX4, X
-from mavbridge.plant.px4 import hil_sensor, pressure_altitude
+from mavbridge.plant.px4 import hil_gps, hil_sensor, hil_state_quaternion, pressure_altitude
 from quadfmu.core.motors import command_for_rotor_speed
 from quadfmu.core.params import Params
 from quadfmu.vehicles import preset
@@ -86,7 +87,7 @@ def test_servo_packets_parse_and_anything_else_is_refused():
 def test_the_json_frame_is_compact_newline_framed_and_in_ned_frd():
     out = {"qw": 1.0, "qx": 0.0, "qy": 0.0, "qz": 0.0, "gyro_x": 0.1, "gyro_y": 0.2, "gyro_z": 0.3,
            "acc_x": 0.0, "acc_y": 0.0, "acc_z": 9.81, "x": 1.0, "y": 2.0, "z": 3.0, "vx": 4.0, "vy": 5.0, "vz": 6.0}
-    text = state_json(out, 1.5, no_time_sync=True).decode()
+    text = state_json(state_fields([out[n] for n in ARDUPILOT.outputs], 1.5), no_time_sync=True).decode()
     assert text.startswith("\n{") and text.endswith("}\n") and ": " not in text and ", " not in text
     frame = json.loads(text)
     assert frame["imu"]["accel_body"] == [0.0, -0.0, -9.81] and frame["imu"]["gyro"] == [0.1, -0.2, -0.3]
@@ -95,6 +96,7 @@ def test_the_json_frame_is_compact_newline_framed_and_in_ned_frd():
     # Facing east in ENU (psi = 0) is yaw 90 deg in NED: q = (cos 45, 0, 0, sin 45) body->NED.
     q = frame["quaternion"]
     assert abs(sum(a * b for a, b in zip(q, (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))))) == pytest.approx(1.0)
+    assert "no_time_sync" not in json.loads(state_json(state_fields([out[n] for n in ARDUPILOT.outputs], 1.5), False))
 
 
 def test_arducopter_frames_step_once_resends_are_answered_again_and_a_restart_starts_over(running):
@@ -135,27 +137,78 @@ def test_arducopter_hover_pwm_of_copter_parm_holds_the_papers_quad(running):
 
 
 # --- PX4 ----------------------------------------------------------------------------------------
+def _px4_values(out: dict) -> list[float]:
+    return [out.get(n, 0.0) for n in PX4.outputs]
+
+
+def _decoded(layout, fields):
+    """A frame of the plant's MAVLink writer, decoded by mavbridge's (pymavlink's) decoder."""
+    messages = Decoder().stream(FrameWriter(1, 51).frame(layout, fields))
+    assert len(messages) == 1 and messages[0].get_type() == layout.name
+    return messages[0]
+
+
 def test_hil_sensor_is_in_px4s_units_and_frames():
     out = {"acc_x": 0.0, "acc_y": 0.0, "acc_z": 9.81, "gyro_x": 0.1, "gyro_y": 0.2, "gyro_z": 0.3, "mag_x": 2e-5,
            "mag_y": 1e-6, "mag_z": -4e-5, "baro_pressure": 95598.0, "baro_temperature": 284.978}
-    m = hil_sensor(out, 123, with_mag_baro=True)
-    assert (m.xacc, m.yacc, m.zacc) == (0.0, -0.0, -9.81)
-    assert (m.xgyro, m.ygyro, m.zgyro) == (0.1, -0.2, -0.3)
+    m = _decoded(HIL_SENSOR, hil_sensor(_px4_values(out), 123, with_mag_baro=True))
+    assert m.time_usec == 123
+    assert (m.xacc, m.yacc, m.zacc) == pytest.approx((0.0, -0.0, -9.81))
+    assert (m.xgyro, m.ygyro, m.zgyro) == pytest.approx((0.1, -0.2, -0.3))
     assert (m.xmag, m.ymag, m.zmag) == pytest.approx((0.2, -0.01, 0.4))
     assert m.abs_pressure == pytest.approx(955.98) and m.pressure_alt == pytest.approx(488.0, abs=0.1)
-    assert m.temperature == pytest.approx(11.828) and m.fields_updated == 0x1BFF  # all but differential pressure
-    assert hil_sensor(out, 123, with_mag_baro=False).fields_updated == 0x3F
+    assert m.temperature == pytest.approx(11.828, abs=1e-4) and m.fields_updated == 0x1BFF  # all but diff. pressure
+    assert _decoded(HIL_SENSOR, hil_sensor(_px4_values(out), 123, with_mag_baro=False)).fields_updated == 0x3F
     assert pressure_altitude(101325.0) == 0.0
 
 
+def test_hil_gps_and_ground_truth_are_in_px4s_units_and_frames():
+    out = {"gps_lat": 47.3977420, "gps_lon": 8.5455940, "gps_alt": 488.25, "gps_vn": 3.0, "gps_ve": 4.0, "gps_vd": -1.0,
+           "qw": 1.0, "vx": 1.0, "vy": 2.0, "vz": 0.5, "p": 0.1, "q": 0.2, "r": 0.3, "acc_z": 9.80665}
+    gps = _decoded(HIL_GPS, hil_gps(_px4_values(out), 7, 0.3, 0.5))
+    assert (gps.lat, gps.lon, gps.alt, gps.fix_type) == (473977420, 85455940, 488250, 3)
+    assert (gps.vn, gps.ve, gps.vd, gps.vel, gps.eph, gps.epv) == (300, 400, -100, 500, 30, 50)
+    assert gps.cog == round(math.degrees(math.atan2(4.0, 3.0)) * 100)
+    truth = _decoded(HIL_STATE_QUATERNION, hil_state_quaternion(_px4_values(out), 7))
+    assert (truth.vx, truth.vy, truth.vz) == (200, 100, -50)  # NED cm/s from ENU m/s
+    assert (truth.rollspeed, truth.pitchspeed, truth.yawspeed) == pytest.approx((0.1, -0.2, -0.3))
+    assert truth.zacc == -1000  # milli-g, FRD
+    # Facing east in ENU (identity) is yaw 90 deg in NED.
+    assert abs(sum(a * b for a, b in zip(truth.attitude_quaternion, (math.sqrt(0.5), 0, 0, math.sqrt(0.5))))) \
+        == pytest.approx(1.0)
+
+
+def test_the_plants_mavlink_frames_are_pymavlinks_bytes_and_actuator_frames_are_checked():
+    fields = hil_sensor(_px4_values({"acc_z": 9.81, "baro_pressure": 95598.0, "baro_temperature": 284.978}), 99, True)
+    message = M.MAVLink_hil_sensor_message(*fields)
+    writer, encoder = FrameWriter(1, 51), Encoder(1, 51)
+    for _ in range(300):  # the sequence number wraps the same way
+        assert writer.frame(HIL_SENSOR, fields) == encoder.encode(message)
+    px4 = Encoder(1, 1)
+    answer = M.MAVLink_hil_actuator_controls_message(4000, [0.5, 0.25, 0.0, 1.0, *([0.0] * 12)], 0x80, 1)
+    data = px4.encode(answer) + px4.encode(M.MAVLink_hil_actuator_controls_message(8000, [0.0] * 16, 0, 1))
+    found = actuator_frames(data)
+    assert [(a[0], a[1], a[2:6], a[18]) for a in found] == [(4000, 1, (0.5, 0.25, 0.0, 1.0), 0x80),
+                                                            (8000, 1, (0.0,) * 4, 0)]
+    corrupt = bytearray(data)
+    corrupt[20] ^= 0x01
+    heartbeat = px4.encode(M.MAVLink_heartbeat_message(1, 12, 0, 0, 3, 3))
+    # Anything but whole, CRC-correct actuator frames goes to the general decoder.
+    assert actuator_frames(bytes(corrupt)) is None and actuator_frames(data[:-1]) is None
+    assert actuator_frames(heartbeat + data) is None
+
+
 class FakePx4:
-    """Connects to the plant like PX4's simulator_mavlink and answers sensors in lockstep."""
+    """Connects to the plant like PX4's simulator_mavlink (a HEARTBEAT first) and answers sensors
+    in lockstep."""
 
     def __init__(self, port: int) -> None:
         self.sock = socket.create_connection(("127.0.0.1", port), timeout=5)
         self.encoder = Encoder(1, 1)
         self.decoder = Decoder()
         self.pending: list = []
+        self.sock.sendall(self.encoder.encode(M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR,
+                                                                          M.MAV_AUTOPILOT_PX4, 0, 0, 0, 3)))
 
     def messages(self, timeout: float = 5.0) -> list:
         if self.pending:
