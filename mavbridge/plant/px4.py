@@ -41,7 +41,7 @@ MILLI_G = 9.80665e-3  # m/s2
 COMPONENT = 51  # the plant's component id on the simulator link (PX4 does not check it)
 BOOT_PACE = 1.0  # PX4's boot (before its first answer) runs at real time whatever the speed
 PROBATION = 3.0  # s a new connection has to send valid MAVLink before it is closed
-MAX_CANDIDATES = 32  # connections on probation at once; beyond, the oldest is closed
+MAX_CANDIDATES = 32  # connections on probation at once; beyond, the oldest silent one is closed
 SEND_TIMEOUT = 5.0  # s a send may block: a PX4 that stops reading is a lost link
 PX4_SPEAKS = {"HEARTBEAT", "HIL_ACTUATOR_CONTROLS"}  # what makes a connection PX4's
 MAX_KEPT = 64  # messages kept of a connection on probation
@@ -155,12 +155,13 @@ class Px4Link:
         """Accept waiting connections, read those on probation, close the silent ones. When no
         connection is served and one has spoken as PX4, it is served from now on: returns the
         messages it sent so far (else None)."""
+        for fd, c in self.candidates.items():
+            if fd in ready:
+                self._read_candidate(c)
         if self.server.fileno() in ready:
             self._accept(now)
         chosen = None
         for fd, c in list(self.candidates.items()):
-            if fd in ready:
-                self._read_candidate(c)
             if c.sock is None:
                 del self.candidates[fd]
             elif chosen is None and self.conn is None and _speaks_px4(c):
@@ -186,10 +187,13 @@ class Px4Link:
                 log.warning("px4 link on port %d: accept failed (%s)", self.port, error)
                 return
             sock.setblocking(False)
+            silent = [fd for fd, c in self.candidates.items() if c.sock is not None and not _speaks_px4(c)]
+            if len(self.candidates) >= MAX_CANDIDATES and silent:  # the oldest that has not spoken goes
+                self._close_candidate(self.candidates.pop(silent[0]))
             if len(self.candidates) >= MAX_CANDIDATES:
-                oldest = min(self.candidates.values(), key=lambda c: c.since)
-                self._close_candidate(oldest)
-                del self.candidates[next(fd for fd, c in self.candidates.items() if c is oldest)]
+                sock.close()
+                self.refused += 1
+                continue
             self.candidates[sock.fileno()] = _Candidate(sock, now)
 
     def _read_candidate(self, c: _Candidate) -> None:
