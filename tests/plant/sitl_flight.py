@@ -289,10 +289,25 @@ def px4_mission(args) -> dict:
     return result
 
 
+def _stopped(pid: int) -> bool:
+    """Every thread of the process is stopped (state T in /proc)."""
+    tasks = Path(f"/proc/{pid}/task")
+    return all((t / "stat").read_text().rsplit(")", 1)[1].split()[0] in "Tt" for t in tasks.iterdir())
+
+
 def stall_autopilot(f: Flight) -> dict:
-    """SIGSTOP the autopilot for 3 s: the plant must not step; then stop the plant: PX4's clock stops."""
-    before = f.t
+    """SIGSTOP the autopilot for 3 s: the plant must not step; then stop the plant: PX4's clock stops.
+
+    The plant's time is read only once PX4 has stopped and what it sent before has been taken
+    (an answer in flight releases one more step): between reading a clock and the signal taking
+    effect, a loaded machine may run the lockstep on for any number of frames."""
+    signalled = f.t
     f.proc.send_signal(signal.SIGSTOP)
+    deadline = time.monotonic() + 5.0
+    while not _stopped(f.proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.2)
+    before = f.t
     time.sleep(3.0)
     during = f.t
     stalls = f.vehicle.stalls
@@ -321,7 +336,8 @@ def stall_autopilot(f: Flight) -> dict:
     time.sleep(0.3)
     after = drain()
     g.watch.discard("ATTITUDE")
-    return {"sim_before": before, "sim_during": during, "stall_reports": stalls, "paused_at": paused_at,
+    return {"sim_signalled": signalled, "sim_before": before, "sim_during": during, "stall_reports": stalls,
+            "paused_at": paused_at,
             "attitude_before_pause": len(before_pause), "attitude_ms_while_paused": while_paused[:5],
             "attitude_ms_after": after[-3:]}
 

@@ -62,8 +62,8 @@ def test_px4_flies_the_iris_through_a_mission_in_wind_and_lockstep_waits_for_eit
     # Disarmed: the flight waited for the HEARTBEAT's armed bit to clear (STATUSTEXTs over UDP may drop).
     assert r["events"][-1][1] == "disarmed"
     stall = r["stall"]
-    # PX4 stopped for 3 s: the plant stepped at most the one step already under way, and said it waited.
-    assert stall["sim_during"] - stall["sim_before"] <= 0.0041, stall
+    # PX4 stopped for 3 s: once it had stopped, the plant stepped not once, and said it waited.
+    assert stall["sim_during"] == stall["sim_before"], stall
     assert stall["stall_reports"] >= 1
     # The plant paused for 2 s: PX4's own clock stopped with it (no telemetry stamped after the pause) ...
     assert all(ms <= stall["paused_at"] * 1000 + 50 for ms in stall["attitude_ms_while_paused"]), stall
