@@ -56,6 +56,7 @@ class Telemetry:
         self.mavutil = mavutil
         self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, dialect="common")
         self.latest: dict = {}
+        self.clocks: dict[int, int] = {}  # system id -> latest time_boot_ms
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
@@ -71,11 +72,12 @@ class Telemetry:
                 self.latest[m.get_type()] = m
                 if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
                     self.latest["AUTOPILOT_HEARTBEAT"] = m
+                if hasattr(m, "time_boot_ms"):
+                    self.clocks[m.get_srcSystem()] = max(self.clocks.get(m.get_srcSystem(), 0), m.time_boot_ms)
 
-    def clock(self) -> float:
-        """The autopilot's time since boot (s), from its latest message that carries one."""
-        stamps = [m.time_boot_ms for m in list(self.latest.values()) if hasattr(m, "time_boot_ms")]
-        return max(stamps) / 1000.0 if stamps else 0.0
+    def clock(self, system: int = 1) -> float:
+        """An autopilot's time since boot (s), from its latest message that carries one."""
+        return self.clocks.get(system, 0) / 1000.0
 
     def altitude(self) -> float:
         m = self.latest.get("GLOBAL_POSITION_INT")
@@ -98,6 +100,21 @@ class Telemetry:
 def _cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _children_cpu(pid: int, start: dict, wall: float) -> float:
+    """CPU share of a process's children since `start` (pid -> CPU s; a child first seen counts from 0)."""
+    total = 0.0
+    for child in _children(pid):
+        try:
+            total += (_cpu_seconds(child) - start.get(child, 0.0)) / wall
+        except FileNotFoundError:
+            pass
+    return total
+
+
+def _children(pid: int) -> list[int]:
+    return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
 
 
 def _until(what: str, condition, timeout: float, procs, every=None) -> None:
@@ -140,6 +157,7 @@ def run_case(case: dict) -> dict:
     from mavbridge.plant.profiles import PLUS
 
     autopilot, physics, speed = case["autopilot"], case["physics"], case["speed"]
+    instances = case.get("instances", 1)
     tmp = Path(tempfile.mkdtemp(prefix="bench_", dir="/tmp"))
     procs: list[subprocess.Popen] = []
     plant = None
@@ -149,7 +167,8 @@ def run_case(case: dict) -> dict:
         if physics != "own":
             env = dict(os.environ, PYTHONPATH=case.get("plant_tree") or str(REPO))
             plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", autopilot, "--fmu",
-                                      case["fmu"], "--speed", str(speed), "-q", "--stats-json", str(stats_path)],
+                                      case["fmu"], "--speed", str(speed), "-q", "--stats-json", str(stats_path),
+                                      "--instances", str(instances)],
                                      stdout=open(tmp / "plant.log", "w"), stderr=subprocess.STDOUT, env=env)  # noqa: SIM115
             procs.append(plant)
         if autopilot == "px4":
@@ -157,7 +176,8 @@ def run_case(case: dict) -> dict:
                 procs.append(start_px4(SITL / "px4", 0, tmp, airframe=SIH_AIRFRAME,
                                        env={"PX4_SIM_SPEED_FACTOR": str(SIH_SPEED)}))
             else:
-                procs.append(start_px4(SITL / "px4", 0, tmp))
+                for k in range(instances):  # each sends its telemetry to 14550, as system k + 1
+                    procs.append(start_px4(SITL / "px4", k, tmp))
             link = Telemetry("udpin:127.0.0.1:14550")
         else:
             binary = SITL / "ardupilot" / "arducopter"
@@ -185,28 +205,33 @@ def run_case(case: dict) -> dict:
             _until("airborne", lambda: link.altitude() > HEIGHT[autopilot] - 0.3, 180, procs)
             time.sleep(0.5)
         else:
-            _until("booted", lambda: link.clock() > 8.0, 120, procs)
+            _until("booted", lambda: all(link.clock(k + 1) > 8.0 for k in range(instances)), 120, procs)
         load = os.getloadavg()[0]
-        first = _plant_stats(plant, stats_path) if plant else None
-        t0, wall0 = link.clock(), time.monotonic()
+        first = _plant_stats(plant, stats_path) if plant and instances == 1 else None
+        t0, wall0 = [link.clock(k + 1) for k in range(instances)], time.monotonic()
         cpu0 = {p.pid: _cpu_seconds(p.pid) for p in procs}
+        if plant:
+            cpu0.update({c: _cpu_seconds(c) for c in _children(plant.pid)})
         worst = 0.0
-        while link.clock() - t0 < case["seconds"]:
+        while min(link.clock(k + 1) - t0[k] for k in range(instances)) < case["seconds"]:
             if time.monotonic() - wall0 > 600:
                 raise RuntimeError("the window did not end within 600 s")
             if case["flight"] == "hover":
                 worst = max(worst, abs(link.altitude() - HEIGHT[autopilot]))
             time.sleep(0.02)
-        sim, wall = link.clock() - t0, time.monotonic() - wall0
+        wall = time.monotonic() - wall0
+        sims = [link.clock(k + 1) - t0[k] for k in range(instances)]
         cpu = {p.pid: (_cpu_seconds(p.pid) - cpu0[p.pid]) / wall for p in procs}
-        result = {**case, "ok": True, "sim": sim, "wall": wall, "real_time_factor": sim / wall, "load": load,
-                  "hover_error": worst, "autopilot_cpu": cpu[procs[-1].pid],
-                  "plant_cpu": cpu[plant.pid] if plant else None}
-        if plant:
+        # A plant of several vehicles: its children's CPU (one process each) counts as the plant's.
+        plant_cpu = (cpu[plant.pid] + _children_cpu(plant.pid, cpu0, wall)) if plant else None
+        result = {**case, "ok": True, "sim": min(sims), "wall": wall, "real_time_factor": min(sims) / wall,
+                  "throughput": sum(sims) / wall, "load": load, "hover_error": worst,
+                  "autopilot_cpu": cpu[procs[-1].pid], "plant_cpu": plant_cpu}
+        if first:
             last = _plant_stats(plant, stats_path)
             result["frame_us"] = _frame_costs(first, last)
             frames = sum(v["frames"] for v in last["vehicles"]) - sum(v["frames"] for v in first["vehicles"])
-            result["plant_cpu_us_per_frame"] = 1e6 * cpu[plant.pid] * wall / frames if frames else None
+            result["plant_cpu_us_per_frame"] = 1e6 * plant_cpu * wall / frames if frames else None
         return result
     except Exception as error:  # noqa: BLE001 - reported with the logs
         logs = "\n".join(p.read_text(errors="replace")[-1500:] for p in sorted(tmp.rglob("*.log")))
@@ -261,6 +286,8 @@ def main() -> int:
     p.add_argument("--only", choices=("px4", "ardupilot"), help="one autopilot")
     p.add_argument("--physics", nargs="+", choices=PHYSICS, default=list(PHYSICS))
     p.add_argument("--flights", nargs="+", choices=("idle", "hover"), default=["idle", "hover"])
+    p.add_argument("--instances", type=int, default=2,
+                   help="also PX4 x N on quad_native.fmu, idle, one plant process per vehicle (1: not)")
     p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
     p.add_argument("--native-fmu", type=Path, help="quad_native.fmu (default: built from this tree)")
     p.add_argument("--plant-tree", type=Path, help="run the plant from this checkout instead (to compare a change)")
@@ -282,6 +309,11 @@ def main() -> int:
                     results.append(case(autopilot=autopilot, physics=physics, flight=flight, speed=0,
                                         seconds=args.seconds, fmu=fmus.get(physics), plant_tree=tree))
                     _progress(results[-1])
+            if autopilot == "px4" and "native" in args.physics and args.instances > 1:
+                results.append(case(autopilot=autopilot, physics="native", flight="idle", speed=0,
+                                    seconds=args.seconds, fmu=fmus["native"], plant_tree=tree,
+                                    instances=args.instances))
+                _progress(results[-1])
             for physics in (x for x in args.physics if x != "own"):
                 results.append(case(autopilot=autopilot, physics=physics, flight="idle", speed=1,
                                     seconds=args.paced, fmu=fmus[physics], plant_tree=tree))
@@ -304,7 +336,8 @@ def _progress(r: dict) -> None:
 def report(results: list[dict], load_before: tuple) -> None:
     print(f"machine: {os.cpu_count()} cores; load average {load_before[0]:.1f} before, "
           f"{os.getloadavg()[0]:.1f} after (above the core count, other work shares the machine)")
-    fast = {(r["autopilot"], r["physics"], r["flight"]): r for r in results if r["speed"] == 0}
+    fast = {(r["autopilot"], r["physics"], r["flight"]): r for r in results
+            if r["speed"] == 0 and r.get("instances", 1) == 1}
     print(f"\n{'autopilot':<10} {'flight':<6} {'physics':<8} {'sim s/wall s':>12} {'of own':>7} {'goal':>6} "
           f"{'plant CPU':>9} {'autopilot CPU':>13} {'load':>5}")
     for (autopilot, physics, flight), r in fast.items():
@@ -319,6 +352,15 @@ def report(results: list[dict], load_before: tuple) -> None:
         cpu_text = "" if r["plant_cpu"] is None else f"{100 * r['plant_cpu']:.0f} %"
         print(f"{autopilot:<10} {flight:<6} {physics:<8} {r['real_time_factor']:>11.2f}x {ratio_text:>7} "
               f"{goal_text:>6} {cpu_text:>9} {100 * r['autopilot_cpu']:>11.0f} % {r['load']:>5.1f}")
+    for r in results:
+        if r.get("instances", 1) > 1:
+            one = fast.get((r["autopilot"], r["physics"], r["flight"]))
+            if r["ok"] and one and one["ok"]:
+                print(f"\n{r['instances']} x {r['autopilot']} on {r['physics']}, idle, one plant process each: "
+                      f"{r['throughput']:.2f} simulated s per wall s together ({r['real_time_factor']:.2f}x the "
+                      f"slowest), {r['throughput'] / one['real_time_factor']:.2f} x one vehicle's")
+            else:
+                print(f"\n{r['instances']} x {r['autopilot']}: FAILED {r.get('error', '')}")
     print(f"\nat --speed 1 (idle): the plant's share of one core (goal <= {100 * CPU_GOAL:.0f} %)")
     for r in results:
         if r["speed"] == 1:

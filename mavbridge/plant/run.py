@@ -1,10 +1,19 @@
-"""`mavbridge --autopilot px4|ardupilot`: the plant, and with --launch the autopilots too."""
+"""`mavbridge --autopilot px4|ardupilot`: the plant, and with --launch the autopilots too.
+
+With --instances N > 1 each vehicle gets a process of its own (forked here, with its own loop,
+ports and working directory, as `--instances 1 --first-instance K` would): one Python loop can
+use one core, so vehicles in one loop would share a core however many the machine has.
+"""
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import logging
+import math
+import multiprocessing
+import os
 import signal
 import subprocess
 import tempfile
@@ -54,6 +63,66 @@ def _write_stats(path: Path, stats: dict) -> None:
 
 
 def run_plant(args: argparse.Namespace) -> int:
+    if args.instances > 1:
+        return run_processes(args)
+    return run_one(args)
+
+
+def run_processes(args: argparse.Namespace) -> int:
+    """One process per vehicle; stops them all on SIGINT / SIGTERM; merges their statistics."""
+    if args.fmu is None:  # found (or built) once, not by every process at the same time
+        from ..host import default_fmu_path
+
+        args.fmu = default_fmu_path()
+    context = multiprocessing.get_context("fork")
+    children, parts = [], []
+    for k in range(args.instances):
+        one = copy.copy(args)
+        one.instances, one.first_instance = 1, args.first_instance + k
+        if args.workdir is not None:
+            one.workdir = args.workdir / f"instance{one.first_instance}"
+        if args.stats_json is not None:
+            one.stats_json = args.stats_json.with_name(f"{args.stats_json.name}.instance{one.first_instance}")
+            parts.append(one.stats_json)
+        child = context.Process(target=_run_child, args=(one,), name=f"plant{one.first_instance}")
+        child.start()
+        children.append(child)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda *_: [c.terminate() for c in children if c.is_alive()])
+        previous[signal.SIGUSR1] = signal.signal(  # each writes its statistics so far
+            signal.SIGUSR1, lambda *_: [os.kill(c.pid, signal.SIGUSR1) for c in children if c.is_alive()])
+    try:
+        for child in children:
+            child.join()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if args.stats_json is not None:
+        stats = [json.loads(p.read_text()) for p in parts if p.exists()]
+        if stats:
+            _write_stats(args.stats_json, merge_stats(stats))
+        for p in parts:
+            p.unlink(missing_ok=True)
+    return max((c.exitcode or 0) for c in children)
+
+
+def _run_child(args: argparse.Namespace) -> None:
+    raise SystemExit(run_one(args))
+
+
+def merge_stats(stats: list[dict]) -> dict:
+    """The statistics of several plant processes as one: the slowest vehicle's time, all CPU."""
+    wall = max(s["wall_time"] for s in stats)
+    sim = min(s["sim_time"] for s in stats)
+    return {"autopilot": stats[0]["autopilot"], "processes": len(stats), "sim_time": sim, "wall_time": wall,
+            "real_time_factor": sim / wall if wall > 0 else math.nan,
+            "cpu_share": sum(s["cpu_share"] for s in stats),
+            "vehicles": [v for s in stats for v in s["vehicles"]]}
+
+
+def run_one(args: argparse.Namespace) -> int:
     try:
         plant = Plant(plant_options(args))
     except (OSError, ValueError, KeyError) as error:

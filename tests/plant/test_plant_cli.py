@@ -39,7 +39,7 @@ def test_two_arducopters_launched_by_mavbridge_each_fly_their_own_fmu(quad_fmu):
     proc = _in_namespace(_mavbridge(quad_fmu, "--autopilot", "ardupilot", "--launch", str(SITL / "ardupilot" /
                                     "arducopter"), "--instances", "2", "--speed", "0", "--duration", "2"), 180)
     stats = _stats(proc)
-    assert [v["instance"] for v in stats["vehicles"]] == [0, 1]
+    assert [v["instance"] for v in stats["vehicles"]] == [0, 1] and stats["processes"] == 2  # one loop, one core each
     assert all(v["sim_time"] >= 2.0 - 1e-6 and v["step_failures"] == 0 for v in stats["vehicles"])
     assert "instance 1: ardupilot plant for vehicle 'paper' (plus frame), 1200 Hz physics" in proc.stderr
 
