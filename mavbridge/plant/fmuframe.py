@@ -17,7 +17,7 @@ from fmpy.logging import addLoggerProxy
 
 from quadfmu.host import process_logger
 
-from ..host import FmuHost, StepFailed
+from ..hosting import FmuHost, StepFailed
 
 FMI_WARNING = 1  # fmi2Status above this: the call failed
 

@@ -79,7 +79,7 @@ class Plant:
     def __init__(self, options: PlantOptions) -> None:
         from fmpy import extract
 
-        from ..host import default_fmu_path
+        from ..hosting import default_fmu_path
 
         if options.autopilot not in PROFILES:
             raise ValueError(f"autopilot {options.autopilot!r}: expected one of {', '.join(PROFILES)}")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import struct
 from binascii import crc_hqx
 
-from ..dialect import mavlink as M
+from ..wire.dialect import mavlink as M
 
 MAGIC_V2 = 0xFD
 HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sysid, compid, msgid (24 bit)

@@ -22,8 +22,8 @@ from quadfmu.core.frames import quaternion_enu_to_ned
 from quadfmu.core.sensors import ISA_EXPONENT, ISA_LAPSE, ISA_P0, ISA_T0
 
 from ..clock import Pacer
-from ..codec import Decoder
-from ..dialect import mavlink as M
+from ..wire.codec import Decoder
+from ..wire.dialect import mavlink as M
 from .mavframe import HIL_GPS, HIL_SENSOR, HIL_STATE_QUATERNION, FrameWriter, actuator_frames
 from .profiles import PX4
 from .vehicle import CONVERT, DECODE, ENCODE, RECEIVE, SEND, PlantVehicle

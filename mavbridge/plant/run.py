@@ -71,7 +71,7 @@ def run_plant(args: argparse.Namespace) -> int:
 def run_processes(args: argparse.Namespace) -> int:
     """One process per vehicle; stops them all on SIGINT / SIGTERM; merges their statistics."""
     if args.fmu is None:  # found (or built) once, not by every process at the same time
-        from ..host import default_fmu_path
+        from ..hosting import default_fmu_path
 
         args.fmu = default_fmu_path()
     context = multiprocessing.get_context("fork")

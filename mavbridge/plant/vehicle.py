@@ -17,7 +17,7 @@ from quadfmu.core.sensors import earth_field
 from quadfmu.vehicles import preset
 
 from ..clock import Pacer
-from ..host import FmuHost, StepFailed
+from ..hosting import FmuHost, StepFailed
 from ..tap import Tap
 from .fmuframe import FrameFmu
 from .profiles import ARDUPILOT_HOME, PX4_HOME, Profile

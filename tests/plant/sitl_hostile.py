@@ -20,8 +20,8 @@ import traceback
 
 from sitl_flight import PX4_DIR, Flight, Gcs, _arm, isolate, start_px4
 
-from mavbridge.codec import Encoder
-from mavbridge.dialect import mavlink as M
+from mavbridge.wire.codec import Encoder
+from mavbridge.wire.dialect import mavlink as M
 
 
 def hostile_flight(args) -> dict:

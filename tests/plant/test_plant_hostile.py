@@ -17,10 +17,10 @@ import pytest
 from mavbridge_gcs import free_port
 from test_plant_protocols import FakePx4, RunningPlant
 
-from mavbridge.codec import Encoder
-from mavbridge.dialect import mavlink as M
 from mavbridge.plant.ardupilot import RESTART_SILENCE
 from mavbridge.plant.px4 import PROBATION
+from mavbridge.wire.codec import Encoder
+from mavbridge.wire.dialect import mavlink as M
 
 
 @pytest.fixture
