@@ -207,7 +207,8 @@ def run_case(case: dict) -> dict:
         else:
             _until("booted", lambda: all(link.clock(k + 1) > 8.0 for k in range(instances)), 120, procs)
         load = os.getloadavg()[0]
-        first = _plant_stats(plant, stats_path) if plant and instances == 1 else None
+        # (a plant from another checkout may not write its statistics on SIGUSR1)
+        first = _plant_stats(plant, stats_path) if plant and instances == 1 and not case.get("plant_tree") else None
         t0, wall0 = [link.clock(k + 1) for k in range(instances)], time.monotonic()
         cpu0 = {p.pid: _cpu_seconds(p.pid) for p in procs}
         if plant:
