@@ -1,4 +1,4 @@
-"""PX4 and ArduCopter SITL fly quad.fmu: the flights of issue 9, judged on the FMU's true state.
+"""PX4 and ArduCopter SITL fly quad.fmu: missions, guided flights and stick flying, judged on the FMU's true state.
 
 Each flight runs in its own network and mount namespace (tests/plant/conftest.py), so runs and
 other tests never meet on the autopilots' fixed ports.
@@ -32,7 +32,7 @@ needs_sitl = pytest.mark.skipif(os.environ.get("QUADFMU_REQUIRE_SITL") != "1" an
 pytestmark = [needs_sitl, pytest.mark.slow, pytest.mark.sitl]
 
 # 5 m/s from the west (the air moves east) with moderate turbulence (MIL-F-8785C: sigma about 1.5 m/s
-# near the ground for a 15 m/s wind at 6 m), drag on: issue 13's "the missions still fly in wind".
+# near the ground for a 15 m/s wind at 6 m), drag on: the missions still fly in wind.
 WIND = ("--wind", "0,5,0", "--turbulence", "1.5")
 
 
