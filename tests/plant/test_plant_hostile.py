@@ -14,27 +14,15 @@ import struct
 import time
 
 import pytest
-from mavbridge_gcs import free_port
-from test_plant_protocols import FakePx4, RunningPlant
+import test_plant_protocols
+from test_plant_protocols import FakePx4
 
 from mavbridge.plant.ardupilot import RESTART_SILENCE
 from mavbridge.plant.px4 import PROBATION
 from mavbridge.wire.codec import Encoder
 from mavbridge.wire.dialect import mavlink as M
 
-
-@pytest.fixture
-def running(quad_fmu):
-    made = []
-
-    def start(**options) -> RunningPlant:
-        p = RunningPlant(fmu=quad_fmu, port=free_port(), **options)
-        made.append(p)
-        return p
-
-    yield start
-    for p in made:
-        p.close()
+running = test_plant_protocols.running  # the same fixture: a plant in a thread on a free port
 
 
 def _wait(condition, timeout: float, what: str) -> None:
