@@ -42,6 +42,7 @@ GOALS = {("px4", "native"): 15.0, ("px4", "quad"): 10.0, ("ardupilot", "native")
 CPU_GOAL = 0.10
 SIH_AIRFRAME, SIH_SPEED = 10040, 50
 HEIGHT = {"px4": 2.5, "ardupilot": 5.0}
+RATE = {"px4": 250.0, "ardupilot": 1200.0}  # physics steps per simulated second
 AP_GUIDED = 4
 PHASES = ("receive", "decode", "fmu_set", "fmu_step", "fmu_get", "convert", "encode", "send", "wait", "loop")
 
@@ -293,10 +294,15 @@ def main() -> int:
     p.add_argument("--native-fmu", type=Path, help="quad_native.fmu (default: built from this tree)")
     p.add_argument("--plant-tree", type=Path, help="run the plant from this checkout instead (to compare a change)")
     p.add_argument("--json", type=Path, help="also write the figures here")
+    p.add_argument("--from-json", type=Path, help="print the report of an earlier run's --json file, run nothing")
     p.add_argument("--case", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.case:
         return inside(args.case)
+    if args.from_json:
+        saved = json.loads(args.from_json.read_text())
+        report(saved["results"], saved["load_before"], saved.get("load_after"))
+        return 0
     autopilots = [args.only] if args.only else ["px4", "ardupilot"]
     load_before = os.getloadavg()
     # Outside /tmp: each case mounts a /tmp of its own.
@@ -334,13 +340,14 @@ def _progress(r: dict) -> None:
         print(f"  {what}: FAILED {r['error']}\n{r.get('logs', '')[-1500:]}", file=sys.stderr, flush=True)
 
 
-def report(results: list[dict], load_before: tuple) -> None:
+def report(results: list[dict], load_before: tuple, load_after: tuple | None = None) -> None:
+    load_after = load_after or os.getloadavg()
     print(f"machine: {os.cpu_count()} cores; load average {load_before[0]:.1f} before, "
-          f"{os.getloadavg()[0]:.1f} after (above the core count, other work shares the machine)")
+          f"{load_after[0]:.1f} after (above the core count, other work shares the machine)")
     fast = {(r["autopilot"], r["physics"], r["flight"]): r for r in results
             if r["speed"] == 0 and r.get("instances", 1) == 1}
     print(f"\n{'autopilot':<10} {'flight':<6} {'physics':<8} {'sim s/wall s':>12} {'of own':>7} {'goal':>6} "
-          f"{'plant CPU':>9} {'autopilot CPU':>13} {'load':>5}")
+          f"{'plant CPU':>9} {'us/step':>8} {'autopilot CPU':>13} {'load':>5}")
     for (autopilot, physics, flight), r in fast.items():
         if not r["ok"]:
             print(f"{autopilot:<10} {flight:<6} {physics:<8} FAILED: {r['error'].splitlines()[0]}")
@@ -351,8 +358,11 @@ def report(results: list[dict], load_before: tuple) -> None:
         ratio_text = f"{ratio:.2f}" if ratio else ""
         goal_text = f"{goal:g}x" if goal else ""
         cpu_text = "" if r["plant_cpu"] is None else f"{100 * r['plant_cpu']:.0f} %"
+        # The plant's CPU per physics step: the figure the machine's load moves least.
+        steps = r["real_time_factor"] * RATE[autopilot]  # per wall second
+        per_step = "" if r["plant_cpu"] is None else f"{1e6 * r['plant_cpu'] / steps:.0f}"
         print(f"{autopilot:<10} {flight:<6} {physics:<8} {r['real_time_factor']:>11.2f}x {ratio_text:>7} "
-              f"{goal_text:>6} {cpu_text:>9} {100 * r['autopilot_cpu']:>11.0f} % {r['load']:>5.1f}")
+              f"{goal_text:>6} {cpu_text:>9} {per_step:>8} {100 * r['autopilot_cpu']:>11.0f} % {r['load']:>5.1f}")
     for r in results:
         if r.get("instances", 1) > 1:
             one = fast.get((r["autopilot"], r["physics"], r["flight"]))
