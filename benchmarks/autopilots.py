@@ -118,7 +118,7 @@ def _children(pid: int) -> list[int]:
     return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
 
 
-def _until(what: str, condition, timeout: float, procs, every=None) -> None:
+def _until(what: str, condition, timeout: float, procs, every=None, period: float = 1.0) -> None:
     deadline, next_try = time.monotonic() + timeout, 0.0
     while not condition():
         if time.monotonic() > deadline:
@@ -128,7 +128,7 @@ def _until(what: str, condition, timeout: float, procs, every=None) -> None:
                 raise RuntimeError(f"{what}: {proc.args[0]} exited with {proc.returncode}")
         if every is not None and time.monotonic() > next_try:
             every()
-            next_try = time.monotonic() + 1.0
+            next_try = time.monotonic() + period
         time.sleep(0.02)
 
 
@@ -197,13 +197,21 @@ def run_case(case: dict) -> dict:
                 _until("settled", lambda: link.clock() > 6.0, 120, procs)
                 _until("GUIDED", lambda: link.latest["AUTOPILOT_HEARTBEAT"].custom_mode == AP_GUIDED, 120, procs,
                        every=lambda: link.conn.mav.set_mode_send(1, 1, AP_GUIDED))
-            _until("armed", link.armed, 240, procs,
-                   every=lambda: link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
             if autopilot == "px4":
-                link.command(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+                # Arm and take off in one go: at SIH's speed PX4's disarm-without-takeoff timeout
+                # (10 s simulated) passes in a fraction of a wall second.
+                def arm_or_take_off() -> None:
+                    if link.armed():  # param 7 is an altitude above sea level: NaN takes 2.5 m above home
+                        link.command(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+                    else:
+                        link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+                _until("airborne", lambda: link.altitude() > HEIGHT[autopilot] - 0.3, 240, procs,
+                       every=arm_or_take_off, period=0.1)
             else:
+                _until("armed", link.armed, 240, procs,
+                       every=lambda: link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
                 link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, HEIGHT[autopilot])
-            _until("airborne", lambda: link.altitude() > HEIGHT[autopilot] - 0.3, 180, procs)
+                _until("airborne", lambda: link.altitude() > HEIGHT[autopilot] - 0.3, 180, procs)
             time.sleep(0.5)
         else:
             _until("booted", lambda: all(link.clock(k + 1) > 8.0 for k in range(instances)), 120, procs)
