@@ -290,9 +290,15 @@ def px4_mission(args) -> dict:
 
 
 def _stopped(pid: int) -> bool:
-    """Every thread of the process is stopped (state T in /proc)."""
-    tasks = Path(f"/proc/{pid}/task")
-    return all((t / "stat").read_text().rsplit(")", 1)[1].split()[0] in "Tt" for t in tasks.iterdir())
+    """Every thread of the process is stopped (state T in /proc; a thread that has gone is not running)."""
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            state = (task / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            continue
+        if state not in "Tt":
+            return False
+    return True
 
 
 def stall_autopilot(f: Flight) -> dict:
@@ -300,14 +306,18 @@ def stall_autopilot(f: Flight) -> dict:
 
     The plant's time is read only once PX4 has stopped and what it sent before has been taken
     (an answer in flight releases one more step): between reading a clock and the signal taking
-    effect, a loaded machine may run the lockstep on for any number of frames."""
+    effect, a loaded machine may run the lockstep on for any number of frames, all answered."""
     signalled = f.t
     f.proc.send_signal(signal.SIGSTOP)
     deadline = time.monotonic() + 5.0
     while not _stopped(f.proc.pid) and time.monotonic() < deadline:
         time.sleep(0.01)
-    time.sleep(0.2)
     before = f.t
+    while time.monotonic() < deadline:  # settled: no step for 1 s (the loop wakes every 0.2 s at most)
+        time.sleep(1.0)
+        if f.t == before:
+            break
+        before = f.t
     time.sleep(3.0)
     during = f.t
     stalls = f.vehicle.stalls
