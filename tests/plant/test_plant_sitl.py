@@ -1,4 +1,4 @@
-"""PX4 and ArduCopter SITL fly quad.fmu: missions, guided flights and stick flying, judged on the FMU's true state.
+"""PX4 and ArduCopter SITL fly quad.fmu: the missions of plant mode, judged on the FMU's true state.
 
 Each flight runs in its own network and mount namespace (tests/plant/conftest.py), so runs and
 other tests never meet on the autopilots' fixed ports.
