@@ -28,6 +28,7 @@ BENCHMARKS = {
     "bridge": "mavbridge: real-time factor, step jitter, CPU share, top speed",
     "air": "the air options: cost per step of drag, wind, turbulence, ground effect",
     "autopilots": "plant mode: PX4 and ArduCopter SITL on quad.fmu, speed and the plant's CPU share",
+    "campaign": "campaigns: PX4 and ArduCopter missions per wall second, 1 vs 2 at a time, against by hand",
 }
 RESULTS = HERE / "results.md"
 
