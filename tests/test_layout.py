@@ -128,12 +128,6 @@ def _module_graph(top: str) -> dict[str, set[str]]:
     return {m: {i for i in imps if i in graph and i != m and not m.startswith(i + ".")} for m, imps in graph.items()}
 
 
-# Packages whose circles are being broken in a change of their own; this set should be empty.
-CIRCLES_PENDING = ("quadfmu.native",)
-
-
 @pytest.mark.parametrize("top", ["mavbridge", "quadfmu"])
 def test_no_import_circles(top):
-    graph = _module_graph(top)
-    circles = [c for c in _cycles(graph) if not all(m.startswith(CIRCLES_PENDING) for m in c)]
-    assert circles == []
+    assert _cycles(_module_graph(top)) == []
