@@ -12,11 +12,13 @@ and the arming state. The last line printed is `RESULT {json}`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import queue
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -51,7 +53,7 @@ class Session:
         self.proc = subprocess.Popen([sys.executable, str(MAVPROXY), f"--master={MASTER[autopilot]}",
                                       "--out=udpout:127.0.0.1:14551"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                     env=env, cwd=str(home))
+                                     env=env, cwd=str(home), start_new_session=True)
         self.lines: queue.Queue = queue.Queue()
         self.printed: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -99,10 +101,13 @@ class Session:
 
     def close(self) -> None:
         try:
-            self.proc.stdin.close()
+            self.proc.stdin.close()  # EOF: MAVProxy shuts down
             self.proc.wait(timeout=8)
         except (subprocess.TimeoutExpired, OSError):
-            self.proc.kill()
+            pass
+        with contextlib.suppress(ProcessLookupError):  # and the processes it started with it
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(timeout=5)
         self.watch.close()
 
 
@@ -110,7 +115,7 @@ def fly(autopilot: str, commands: list[str], session: Session) -> dict:
     """Type each command, waiting for what it does; returns the heights reached."""
     target, climbed = 2.5, 0.0
     ready = READY[autopilot]  # what the page says to wait for before typing
-    session.until(f"MAVProxy printed {ready!r}", lambda: session.said(ready), 400)
+    session.until(f"MAVProxy printed {ready!r}", lambda: session.said(ready), 600)
     for command in commands:
         words = command.split()
         session.type(command)

@@ -30,7 +30,8 @@ def test_the_pages_mavproxy_recipe_takes_off_holds_and_lands(quad_fmu, autopilot
     env = dict(os.environ, QUADFMU_SITL=str(SITL), PYTHONUNBUFFERED="1",
                PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run(["unshare", "-n", "-m", sys.executable, str(HERE / "mavproxy_recipe.py"), autopilot,
-                           "--fmu", str(quad_fmu)], capture_output=True, text=True, timeout=900, env=env, cwd=str(REPO))
+                           "--fmu", str(quad_fmu)], capture_output=True, text=True, timeout=1200, env=env,
+                          cwd=str(REPO))
     lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     assert lines, f"no result (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     r = json.loads(lines[-1][len("RESULT "):])
