@@ -31,6 +31,7 @@ from .geo import PX4_SITL_HOME, Home
 from .host import FmuHost, StepFailed, default_fmu_path
 from .link import Endpoint, Link, parse_endpoint
 from .station import RECEIVE_BUDGET, Station
+from .tap import Tap
 from .tlog import Tlog
 
 log = logging.getLogger("mavbridge")
@@ -99,6 +100,22 @@ class Vehicle:
             self.host.close()
             raise
         self.links = self.station.links
+        self.taps: list[Tap] = []
+
+    def add_tap(self, tap: Tap) -> None:
+        """Copies of this vehicle's state for `tap` (plus armed, mode and the position target), taken
+        in the loop's thread after a step; names must be FMU outputs."""
+        self.taps.append(tap)
+
+    def _feed_taps(self) -> None:
+        now, t, ap = time.monotonic(), self.host.time, self.autopilot
+        for tap in self.taps:
+            if tap.due(t, now):
+                target = ap.guidance.target
+                values = {n: self.state[n] for n in tap.names}
+                values.update(armed=ap.armed, mode=ap.mode.name,
+                              target=None if target is None else (target.x, target.y, target.z))
+                tap.take(t, now, values)
 
     def receive(self, link: Link, now_link: float, budget: int = RECEIVE_BUDGET) -> None:
         self.station.receive(link, self.host.time, now_link, budget)
@@ -131,11 +148,15 @@ class Vehicle:
                     self.held = True
             else:
                 self.state = self.host.outputs()
+                if self.taps:
+                    self._feed_taps()
         if ap.reboot_requested:
             self.host.reset()
             self.held = False
             self.state = self.host.outputs()
             ap.fmu_reset()
+            for tap in self.taps:
+                tap.restart()
         self.flush()
 
     def close(self) -> None:

@@ -5,6 +5,7 @@
               [--wind N,E,D] [--turbulence SIGMA[,SIGMA_Z]]
     mavbridge --autopilot px4|ardupilot [--vehicle iris|paper] [--frame plus|x] [--instances K]
               [--speed S] [--launch PATH] [--autopilot-params FILE] [--sensor-noise] [--seed N]
+    either: [--view [--view-host 127.0.0.1] [--view-port 0]] [--record FILE.csv]
 
 With --autopilot px4 or ardupilot the bridge is the plant of that autopilot's SITL (mavbridge.plant):
 no ground-station link of its own; ground stations talk to the autopilot.
@@ -26,6 +27,8 @@ from .air import air_start_values, parse_turbulence, parse_wind  # air (issue 13
 from .codec import parse_signing_key
 from .geo import PX4_SITL_HOME, Home
 from .link import parse_endpoint
+from .view import FlightOutputs
+from .view import add_arguments as add_view_arguments
 
 
 def _number(text: str, what: str) -> float:
@@ -189,6 +192,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="steady wind: the air's velocity in m/s north, east, down (turns drag on; docs/air.md)")
     p.add_argument("--turbulence", type=parse_turbulence, metavar="SIGMA[,SIGMA_Z]",
                    help="Dryden turbulence intensity in m/s, horizontal [and vertical] (turns drag on)")
+    add_view_arguments(p)
     return p
 
 
@@ -234,9 +238,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     log = logging.getLogger("mavbridge")
+    try:
+        outputs = FlightOutputs(bridge.vehicles, [f"sysid {v.sysid}" for v in bridge.vehicles], args,
+                                "mavbridge, built-in autopilot", options.parameters)
+    except OSError as error:
+        bridge.close()
+        print(f"mavbridge: --view/--record: {error}", file=sys.stderr)
+        return 2
     for line in bridge.describe():
         log.info("%s", line)
-    bridge.run()
+    try:
+        bridge.run()
+    finally:
+        outputs.close()
     stats = bridge.stats()
     log.info("stopped at t = %.3f s sim after %.3f s wall (real-time factor %.4f)", stats["sim_time"],
              stats["wall_time"], stats["real_time_factor"])

@@ -1,4 +1,4 @@
-"""The `quadfmu` command: a thin layer over the library (build, run, sweep, cosim).
+"""The `quadfmu` command: a thin layer over the library (build, run, sweep, cosim, view).
 
 Exit codes (docs/robustness.md): 0 done (and every check passed), 1 a run failed or a check
 did not pass, 2 bad input (a scenario, FMU file, name, number or path; one line says which),
@@ -90,6 +90,9 @@ def make_parser() -> argparse.ArgumentParser:
     from .scenarios.commands import add_commands
 
     add_commands(sub)  # run, figures, export, list, sweep
+    from .view.commands import add_view_command
+
+    add_view_command(sub)  # view
     return parser
 
 

@@ -12,6 +12,7 @@ import threading
 from pathlib import Path
 
 from ..air import air_start_values
+from ..view import FlightOutputs
 from .launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4, stop_process
 from .lockstep import Plant, PlantOptions
 
@@ -55,7 +56,14 @@ def run_plant(args: argparse.Namespace) -> int:
     procs: list[subprocess.Popen] = []
     tmp = None
     previous = {}
+    outputs = None
     try:
+        try:
+            outputs = FlightOutputs(plant.vehicles, [f"{v.vehicle} {v.instance}" for v in plant.vehicles], args,
+                                    f"mavbridge --autopilot {args.autopilot}", plant.options.parameters)
+        except OSError as error:
+            print(f"mavbridge: --view/--record: {error}", flush=True)
+            return 2
         for line in plant.describe():
             log.info("%s", line)
         if args.launch:
@@ -83,6 +91,8 @@ def run_plant(args: argparse.Namespace) -> int:
             signal.signal(sig, signal.SIG_DFL if handler is None else handler)
         for p in procs:  # an ArduCopter waiting for a physics reply ignores SIGTERM: it is killed after 2 s
             stop_process(p, timeout=2.0)
+        if outputs is not None:
+            outputs.close()
         plant.close()
         if tmp is not None:
             tmp.cleanup()

@@ -31,6 +31,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--fmu", help="FMU to run (default: quad.fmu from the user cache, built on first use)")
     run.add_argument("--write-reference", metavar="PATH",
                      help="store the result as a regression reference, e.g. scenarios/references/NAME_ref.csv")
+    run.add_argument("--view", action="store_true",
+                     help="when the run ends, replay it in a 3D view in the browser (prints the address; docs/view.md)")
+    from ..view.commands import add_view_options
+
+    add_view_options(run)
     run.set_defaults(func=_run)
 
     figures = sub.add_parser("figures", help="run scenarios and write their figures (default: all)")
@@ -175,6 +180,14 @@ def _run(args) -> int:
         print(f"wrote {plot_scenario(outcome.result, scenario, args.plot, outcome.check)}")
     if args.write_reference:
         print(f"wrote {write_reference(outcome.result, scenario, args.write_reference)}")
+    if args.view:
+        from ..view.commands import scenario_geometry, show_replay
+        from ..view.replay import replay_from_array
+
+        replay = replay_from_array(outcome.result, f"{scenario.name}.csv")
+        status = show_replay(replay, scenario_geometry(scenario), args, f"{scenario.name}: {scenario.description}")
+        if status:
+            return status
     return 0 if outcome.check.passed else 1
 
 
