@@ -29,6 +29,7 @@ nav:
   - Real autopilots (PX4, ArduPilot): autopilots.md
   - "quad_native.fmu: the model in C": native.md
   - "Air: drag, wind, turbulence, ground effect": air.md
+  - "See it fly: the 3D view": view.md
   - "Bad input: limits and promises": robustness.md
   - Python API: api.md
   - Benchmarks: benchmarks.md

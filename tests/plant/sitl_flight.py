@@ -567,8 +567,8 @@ def hover_process(args) -> dict:
     g = None
     try:
         plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", args.autopilot, "--fmu", args.fmu,
-                                  "--speed", str(args.speed), "-q"], stdout=open(tmp / "plant.log", "w"),  # noqa: SIM115
-                                 stderr=subprocess.STDOUT)
+                                  "--speed", str(args.speed), "-q", *getattr(args, "plant_arg", [])],
+                                 stdout=open(tmp / "plant.log", "w"), stderr=subprocess.STDOUT)  # noqa: SIM115
         procs.append(plant)
         height = 2.5 if args.autopilot == "px4" else 5.0
         if args.autopilot == "px4":
@@ -658,6 +658,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--turbulence", type=parse_turbulence, help="SIGMA[,SIGMA_Z] m/s (mavbridge --turbulence)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="hover: which autopilot")
     p.add_argument("--hover", type=float, default=60.0, help="hover: seconds of simulation time")
+    p.add_argument("--plant-arg", action="append", default=[], help="hover-process: one more mavbridge option")
     args = p.parse_args(argv)
     if os.environ.get("QUADFMU_NETNS") == "1":
         isolate(args)

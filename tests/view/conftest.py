@@ -19,12 +19,18 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="session")
-def browser():
+def browser_here() -> None:
+    """Skips (or with QUADFMU_REQUIRE_BROWSER=1 fails) when Chromium or Playwright is missing."""
     why = missing()
     if why:
         if os.environ.get("QUADFMU_REQUIRE_BROWSER") == "1":
             pytest.fail(f"QUADFMU_REQUIRE_BROWSER=1 but {why}")
         pytest.skip(why)
+
+
+@pytest.fixture(scope="session")
+def browser(browser_here):
+    """Headless Chromium (Playwright's Browser), for the session."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:

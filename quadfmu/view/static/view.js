@@ -21,7 +21,15 @@ window.quadview = hook;
 
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 const canvas = $('scene');
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+// Software WebGL (SwiftShader, no GPU) draws every pixel on the CPU: there, no multisampling.
+function softwareWebGL() {
+  const gl = document.createElement('canvas').getContext('webgl2');
+  const info = gl && gl.getExtension('WEBGL_debug_renderer_info');
+  const name = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : '';
+  gl?.getExtension('WEBGL_lose_context')?.loseContext();
+  return /swiftshader|llvmpipe|software/i.test(name);
+}
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: !softwareWebGL(), preserveDrawingBuffer: true });
 renderer.setPixelRatio(window.devicePixelRatio);
 const scene = new THREE.Scene();
 hook.scene = scene;
@@ -251,9 +259,11 @@ function row(t, s) {
 // --- the camera --------------------------------------------------------------------------------
 const followedAt = new THREE.Vector3();
 let followStarted = false;
+let following = false; // the camera moves with the vehicle: not a change that asks for another frame
 function moveCamera() {
   const v = vehicles[followed];
   if (!v.state) return;
+  following = true;
   const p = v.group.position;
   if (follow.checked && followStarted) {
     const d = p.clone().sub(followedAt);
@@ -267,12 +277,13 @@ function moveCamera() {
   }
   followStarted = follow.checked;
   followedAt.copy(p);
+  following = false;
 }
 select.addEventListener('change', () => { followed = Number(select.value); followStarted = false; dirty = true; });
 follow.addEventListener('change', () => { followStarted = false; dirty = true; });
 
 let dirty = true;
-controls.addEventListener('change', () => { dirty = true; });
+controls.addEventListener('change', () => { if (!following) dirty = true; });
 
 function resize() {
   const w = canvas.clientWidth, hgt = canvas.clientHeight;

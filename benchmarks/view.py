@@ -1,0 +1,147 @@
+"""Benchmark: does a browser watching the flight slow it? The speed-0 real-time factor of real PX4
+and ArduCopter SITL hovering on quad.fmu, with `--view` and the page open in headless Chromium,
+against the same flight without `--view`.
+
+    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--browser-nice 0]
+
+Each flight is tests/plant/sitl_flight.py's `hover-process` (the plant as users run it,
+`mavbridge --autopilot ...` in its own process; simulated time from the autopilot's telemetry),
+in a private network and mount namespace (needs root for `unshare`). With --view, Chromium (Debian's,
+by Playwright, SwiftShader) keeps the page open, following the vehicle, for the whole flight.
+The goal: within 5 %. Chromium draws WebGL on the CPU here, on the cores the autopilot and the
+plant use: --browser-nice lowers its priority, as a browser on a machine with cores to spare would
+cost the flight nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO / "tests" / "plant"), str(REPO / "tests" / "view")]
+VIEW_PORT = 8765  # inside the namespace nothing else listens
+GOAL = 0.05
+
+
+def watch(url: str, stop: threading.Event, seen: dict, nice: int) -> None:
+    """Keep the page open until `stop`; count what it received and drew."""
+    from browser import Page, launch
+    from playwright.sync_api import sync_playwright
+
+    if nice:
+        os.nice(nice)  # this thread only (Linux); the browser it starts inherits it
+    try:
+        with sync_playwright() as playwright:
+            browser = launch(playwright)
+            deadline = time.monotonic() + 120
+            while True:  # the plant opens its server when it starts
+                try:
+                    page = Page(browser, url, timeout=30)
+                    break
+                except Exception:  # not listening yet (Playwright raises its own Error)
+                    if time.monotonic() > deadline:
+                        raise
+                    time.sleep(0.5)
+            while not stop.wait(1.0):
+                seen.update(page.hook("({messages: q.messages, frames: q.frames})"))
+            seen["errors"] = page.errors
+            browser.close()
+    except Exception as error:  # noqa: BLE001 - reported with the figures
+        seen["error"] = f"{type(error).__name__}: {error}"
+
+
+def inside(args) -> dict:
+    from sitl_flight import hover_process, isolate
+
+    isolate(args)
+    seen: dict = {}
+    stop = threading.Event()
+    thread = None
+    if args.view:
+        args.plant_arg = ["--view", "--view-port", str(VIEW_PORT)]
+        thread = threading.Thread(target=watch, args=(f"http://127.0.0.1:{VIEW_PORT}/", stop, seen, args.browser_nice),
+                                  daemon=True)
+        thread.start()
+    else:
+        args.plant_arg = []
+    result = hover_process(args)
+    stop.set()
+    if thread is not None:
+        thread.join(timeout=30)
+    result["browser"] = seen
+    return result
+
+
+def flight(fmu: Path, autopilot: str, view: bool, hover: float, nice: int) -> dict:
+    env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
+    cmd = ["unshare", "-n", "-m", sys.executable, __file__, "--inside", "--autopilot", autopilot, "--fmu", str(fmu),
+           "--hover", str(hover), "--browser-nice", str(nice), *(["--view"] if view else [])]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+    if not lines:
+        raise RuntimeError(f"{autopilot}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    result = json.loads(lines[-1][7:])
+    if not result["ok"]:
+        raise RuntimeError(f"{autopilot}: {result['error']}\n{result.get('logs', '')[-2000:]}")
+    if view and (result["browser"].get("error") or not result["browser"].get("messages")):
+        raise RuntimeError(f"{autopilot}: the page did not follow the flight: {result['browser']}")
+    return result
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
+    p.add_argument("--hover", type=float, default=30.0, help="s of hover at --speed 0 (simulation time)")
+    p.add_argument("--browser-nice", type=int, default=0, help="nice value for Chromium (0: as any program)")
+    p.add_argument("--json", type=Path, help="also write the figures here")
+    p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--autopilot", default="px4", help=argparse.SUPPRESS)
+    p.add_argument("--view", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.inside:
+        args.speed, args.fmu = 0.0, str(args.fmu)
+        print("RESULT " + json.dumps(inside(args)), flush=True)
+        return 0
+    figures = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu = args.fmu
+        if fmu is None:
+            from quadfmu.fmu.build import build_quad
+
+            fmu = build_quad(Path(tmp) / "quad.fmu")
+        for autopilot in ("px4", "ardupilot"):
+            runs = {}
+            for view in (False, True):
+                load = os.getloadavg()[0]
+                result = flight(fmu, autopilot, view, args.hover, args.browser_nice)
+                runs["view" if view else "plain"] = {"real_time_factor": result["real_time_factor"],
+                                                     "plant_cpu_share": result["plant_cpu_share"],
+                                                     "load_before": load, "load_after": os.getloadavg()[0],
+                                                     "browser": result["browser"]}
+            runs["ratio"] = runs["view"]["real_time_factor"] / runs["plain"]["real_time_factor"]
+            figures[autopilot] = runs
+    print(f"the machine is shared (2 cores, several people's work): load average 1 min now {os.getloadavg()[0]:.1f}; "
+          "above 2, other work competes for the cores and the figures scatter")
+    print(f"{'autopilot':<10} {'without --view':>15} {'with the page open':>19} {'ratio':>7} {'goal':>6} "
+          f"{'load before/after':>18} {'page: messages, frames':>23}")
+    for name, f in figures.items():
+        plain, view = f["plain"], f["view"]
+        print(f"{name:<10} {plain['real_time_factor']:>14.2f}x {view['real_time_factor']:>18.2f}x {f['ratio']:>7.3f} "
+              f"{1 - GOAL:>5.2f}+ {plain['load_before']:>8.1f}/{view['load_after']:<8.1f} "
+              f"{view['browser'].get('messages', 0):>12}, {view['browser'].get('frames', 0)}")
+    print(f"Chromium's nice value: {args.browser_nice}")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
