@@ -24,7 +24,7 @@ from quadfmu.core.sensors import earth_field
 from quadfmu.vehicles import preset
 
 from ..clock import Pacer
-from ..host import FmuHost, StepFailed
+from ..hosting import FmuHost, StepFailed
 from ..tap import Tap
 from .ardupilot import MIN_RATE, ArduPilotLink, motor_commands, state_json
 from .profiles import ARDUPILOT_HOME, PROFILES, PX4, Profile
@@ -387,7 +387,7 @@ class Plant:
     def __init__(self, options: PlantOptions) -> None:
         from fmpy import extract
 
-        from ..host import default_fmu_path
+        from ..hosting import default_fmu_path
 
         if options.autopilot not in PROFILES:
             raise ValueError(f"autopilot {options.autopilot!r}: expected one of {', '.join(PROFILES)}")
