@@ -34,19 +34,24 @@ FLIGHT = REPO / "tests" / "plant" / "sitl_flight.py"
 GOALS = {"px4": 5.0, "ardupilot": 3.0}
 
 
-def hover(fmu: Path, autopilot: str, speed: float, seconds: float) -> dict:
+def namespaced(args: list[str], what: str, timeout: float = 600) -> dict:
+    """`python ARGS` in a private network and mount namespace: the result of its last `RESULT {json}`
+    line, which must say ok (else RuntimeError naming `what`, with the logs)."""
     env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
-    cmd = ["unshare", "-n", "-m", sys.executable, str(FLIGHT), "hover-process", "--autopilot", autopilot, "--fmu",
-           str(fmu),
-           "--speed", str(speed), "--hover", str(seconds)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    proc = subprocess.run(["unshare", "-n", "-m", sys.executable, *args], capture_output=True, text=True, env=env,
+                          timeout=timeout)
     lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
     if not lines:
-        raise RuntimeError(f"{autopilot}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        raise RuntimeError(f"{what}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
     result = json.loads(lines[-1][7:])
     if not result["ok"]:
-        raise RuntimeError(f"{autopilot}: {result['error']}\n{result.get('logs', '')[-2000:]}")
+        raise RuntimeError(f"{what}: {result['error']}\n{result.get('logs', '')[-2000:]}")
     return result
+
+
+def hover(fmu: Path, autopilot: str, speed: float, seconds: float) -> dict:
+    return namespaced([str(FLIGHT), "hover-process", "--autopilot", autopilot, "--fmu", str(fmu), "--speed", str(speed),
+                       "--hover", str(seconds)], autopilot)
 
 
 CLIENT = """

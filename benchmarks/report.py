@@ -1,6 +1,7 @@
 """Run the benchmark scripts and write their output, as printed, into benchmarks/results.md.
 
     python benchmarks/report.py [core fmu sweep bridge]     (default: all four; several minutes)
+    QUADFMU_SITL=path/to/sitl python benchmarks/report.py view   (as root: real PX4 and ArduPilot SITL)
 
 The documentation's benchmarks page includes that file: its figures come from these scripts'
 own output in one run each, never typed by hand. The machine and the date head the file.
@@ -18,6 +19,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SCRIPTS = ("core", "fmu", "sweep", "bridge")
+ON_REQUEST = ("view",)  # needs root (network namespaces), real SITL binaries and Chromium: named, not by default
 RESULTS = HERE / "results.md"
 
 
@@ -34,9 +36,9 @@ def run(name: str) -> tuple[str, str, float, float]:
 
 
 def main(names: list[str]) -> int:
-    unknown = sorted(set(names) - set(SCRIPTS))
+    unknown = sorted(set(names) - set(SCRIPTS) - set(ON_REQUEST))
     if unknown:
-        print(f"unknown benchmark(s) {unknown}; known: {', '.join(SCRIPTS)}", file=sys.stderr)
+        print(f"unknown benchmark(s) {unknown}; known: {', '.join(SCRIPTS + ON_REQUEST)}", file=sys.stderr)
         return 2
     old = RESULTS.read_text().split("\n## ")[1:] if RESULTS.exists() else []
     sections = {s.split("\n", 1)[0].split()[0]: "## " + s.rstrip() for s in old}
@@ -47,7 +49,7 @@ def main(names: list[str]) -> int:
                           f"{platform.machine()} with {os.cpu_count()} cores (load average {load:.1f} at the start), "
                           f"Python {platform.python_version()}:\n\n"
                           f"```text\n{output}\n```")
-    body = "\n\n".join(sections[n] for n in SCRIPTS if n in sections)
+    body = "\n\n".join(sections[n] for n in SCRIPTS + ON_REQUEST if n in sections)
     RESULTS.write_text("<!-- written by benchmarks/report.py: do not edit by hand -->\n\n" + body + "\n")
     print(f"wrote {RESULTS}", file=sys.stderr)
     return 0

@@ -2,7 +2,7 @@
 and ArduCopter SITL hovering on quad.fmu, with `--view` and the page open in headless Chromium,
 against the same flight without `--view`.
 
-    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--browser-nice 0]
+    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--repeat 1] [--browser-nice 0]
 
 Each flight is tests/plant/sitl_flight.py's `hover-process` (the plant as users run it,
 `mavbridge --autopilot ...` in its own process; simulated time from the autopilot's telemetry),
@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import threading
@@ -26,7 +25,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / "tests" / "plant"), str(REPO / "tests" / "view")]
+sys.path[:0] = [str(REPO / "benchmarks"), str(REPO / "tests" / "plant"), str(REPO / "tests" / "view")]
+from autopilots import namespaced  # noqa: E402
+
 VIEW_PORT = 8765  # inside the namespace nothing else listens
 GOAL = 0.05
 
@@ -81,16 +82,8 @@ def inside(args) -> dict:
 
 
 def flight(fmu: Path, autopilot: str, view: bool, hover: float, nice: int) -> dict:
-    env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
-    cmd = ["unshare", "-n", "-m", sys.executable, __file__, "--inside", "--autopilot", autopilot, "--fmu", str(fmu),
-           "--hover", str(hover), "--browser-nice", str(nice), *(["--view"] if view else [])]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-    lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
-    if not lines:
-        raise RuntimeError(f"{autopilot}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
-    result = json.loads(lines[-1][7:])
-    if not result["ok"]:
-        raise RuntimeError(f"{autopilot}: {result['error']}\n{result.get('logs', '')[-2000:]}")
+    result = namespaced([__file__, "--inside", "--autopilot", autopilot, "--fmu", str(fmu), "--hover", str(hover),
+                         "--browser-nice", str(nice), *(["--view"] if view else [])], autopilot, timeout=900)
     if view and (result["browser"].get("error") or not result["browser"].get("messages")):
         raise RuntimeError(f"{autopilot}: the page did not follow the flight: {result['browser']}")
     return result
@@ -101,6 +94,7 @@ def main() -> int:
     p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
     p.add_argument("--hover", type=float, default=30.0, help="s of hover at --speed 0 (simulation time)")
     p.add_argument("--browser-nice", type=int, default=0, help="nice value for Chromium (0: as any program)")
+    p.add_argument("--repeat", type=int, default=1, help="pairs of flights per autopilot, alternating the order")
     p.add_argument("--json", type=Path, help="also write the figures here")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--autopilot", default="px4", help=argparse.SUPPRESS)
@@ -118,25 +112,32 @@ def main() -> int:
 
             fmu = build_quad(Path(tmp) / "quad.fmu")
         for autopilot in ("px4", "ardupilot"):
-            runs = {}
-            for view in (False, True):
-                load = os.getloadavg()[0]
-                result = flight(fmu, autopilot, view, args.hover, args.browser_nice)
-                runs["view" if view else "plain"] = {"real_time_factor": result["real_time_factor"],
-                                                     "plant_cpu_share": result["plant_cpu_share"],
-                                                     "load_before": load, "load_after": os.getloadavg()[0],
-                                                     "browser": result["browser"]}
-            runs["ratio"] = runs["view"]["real_time_factor"] / runs["plain"]["real_time_factor"]
-            figures[autopilot] = runs
+            pairs = []
+            for i in range(args.repeat):  # ABBA...: a load that drifts during a pair favours neither side
+                pair = {}
+                for view in (False, True) if i % 2 == 0 else (True, False):
+                    load = os.getloadavg()[0]
+                    result = flight(fmu, autopilot, view, args.hover, args.browser_nice)
+                    pair["view" if view else "plain"] = {"real_time_factor": result["real_time_factor"],
+                                                         "plant_cpu_share": result["plant_cpu_share"],
+                                                         "load_before": load, "load_after": os.getloadavg()[0],
+                                                         "browser": result["browser"]}
+                pair["ratio"] = pair["view"]["real_time_factor"] / pair["plain"]["real_time_factor"]
+                pairs.append(pair)
+            figures[autopilot] = pairs
     print(f"the machine is shared (2 cores, several people's work): load average 1 min now {os.getloadavg()[0]:.1f}; "
           "above 2, other work competes for the cores and the figures scatter")
     print(f"{'autopilot':<10} {'without --view':>15} {'with the page open':>19} {'ratio':>7} {'goal':>6} "
-          f"{'load before/after':>18} {'page: messages, frames':>23}")
-    for name, f in figures.items():
-        plain, view = f["plain"], f["view"]
-        print(f"{name:<10} {plain['real_time_factor']:>14.2f}x {view['real_time_factor']:>18.2f}x {f['ratio']:>7.3f} "
-              f"{1 - GOAL:>5.2f}+ {plain['load_before']:>8.1f}/{view['load_after']:<8.1f} "
-              f"{view['browser'].get('messages', 0):>12}, {view['browser'].get('frames', 0)}")
+          f"{'load (min..max)':>18} {'page: messages, frames':>23}")
+    for name, pairs in figures.items():
+        for f in pairs:
+            plain, view = f["plain"], f["view"]
+            loads = sorted(x for side in (plain, view) for x in (side["load_before"], side["load_after"]))
+            print(f"{name:<10} {plain['real_time_factor']:>14.2f}x {view['real_time_factor']:>18.2f}x "
+                  f"{f['ratio']:>7.3f} {1 - GOAL:>5.2f}+ {loads[0]:>8.1f}..{loads[-1]:<8.1f} "
+                  f"{view['browser'].get('messages', 0):>12}, {view['browser'].get('frames', 0)}")
+        ratios = sorted(f["ratio"] for f in pairs)
+        print(f"{name}: median ratio {ratios[len(ratios) // 2]:.3f} over {len(ratios)} pair(s)")
     print(f"Chromium's nice value: {args.browser_nice}")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1))

@@ -395,17 +395,22 @@ def _connect(url: str, f: Flight) -> Gcs:
             time.sleep(0.3)
 
 
-def _arm(f: Flight, g: Gcs, sim_timeout: float) -> None:
+def asking(ok, ask, every: float = 1.0):
+    """A condition for a wait: ok(), asking again with ask() at most every `every` s until it holds."""
     next_try = 0.0
 
-    def armed() -> bool:
+    def condition() -> bool:
         nonlocal next_try
-        if not g.armed() and time.monotonic() > next_try:
-            g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            next_try = time.monotonic() + 1.0
-        return g.armed()
+        if not ok() and time.monotonic() > next_try:
+            ask()
+            next_try = time.monotonic() + every
+        return ok()
 
-    f.wait("armed", armed, sim_timeout)
+    return condition
+
+
+def _arm(f: Flight, g: Gcs, sim_timeout: float) -> None:
+    f.wait("armed", asking(g.armed, lambda: g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)), sim_timeout)
 
 
 def _takeoff_guided(f: Flight, g: Gcs, altitude: float) -> None:

@@ -30,7 +30,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "plant"))
 from browser import Page, launch, pixels_of  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
-from sitl_flight import PX4_DIR, Gcs, _until, isolate  # noqa: E402
+from sitl_flight import PX4_DIR, Gcs, _until, asking, isolate  # noqa: E402
 
 CAMERA = "follow=0&camera=-3,-5,1.6&target=0,0,1.3"  # sees the ground and 2.5 m up
 SHOT_CAMERA = "camera=-1.1,-1.7,3.2&target=0,0,2.4"  # follows, a little above and behind
@@ -65,16 +65,8 @@ def flight(args) -> dict:
             page = Page(browser, url + "?" + CAMERA, timeout=60)
             page.wait("q.messages > 0 && q.state(0) !== null", 60)
             result["ground"] = look(page)
-            next_try = 0.0
-
-            def armed() -> bool:
-                nonlocal next_try
-                if not g.armed() and time.monotonic() > next_try:
-                    g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-                    next_try = time.monotonic() + 1.0
-                return g.armed()
-
-            _until("armed", armed, 120, [plant])
+            _until("armed", asking(g.armed, lambda: g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)), 120,
+                   [plant])
             g.command(mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))  # to PX4's 2.5 m
             page.wait("q.state(0).z > 2.0", 90)
             result["air"] = look(page)
