@@ -197,11 +197,12 @@ def _run(args) -> int:
     if args.write_reference:
         print(f"wrote {write_reference(outcome.result, scenario, args.write_reference)}")
     if args.view:
-        from ..view.commands import scenario_geometry, show_replay
+        from ..view.commands import scenario_geometry, scenario_wind, show_replay
         from ..view.replay import replay_from_array
 
         replay = replay_from_array(outcome.result, f"{scenario.name}.csv")
-        status = show_replay(replay, scenario_geometry(scenario), args, f"{scenario.name}: {scenario.description}")
+        status = show_replay(replay, scenario_geometry(scenario), args, f"{scenario.name}: {scenario.description}",
+                             scenario_wind(scenario))
         if status:
             return status
     return 0 if outcome.check.passed else 1

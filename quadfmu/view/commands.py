@@ -60,9 +60,11 @@ def serve_until_interrupted(server: ViewServer) -> int:
     return 0
 
 
-def show_replay(replay: dict, geometry: dict, args: argparse.Namespace, title: str) -> int:
-    scene = {"title": title, "vehicles": [{**geometry, "name": v["label"] if len(replay["vehicles"]) > 1 else
-                                           geometry["name"]} for v in replay["vehicles"]]}
+def show_replay(replay: dict, geometry: dict, args: argparse.Namespace, title: str,
+                wind: list[float] | None = None) -> int:
+    """Serve `replay` (drawn as `geometry`, with the steady `wind` in ENU m/s) until interrupted."""
+    scene = {"title": title, "wind": wind, "vehicles": [{**geometry, "name": v["label"] if len(replay["vehicles"]) > 1
+                                                         else geometry["name"]} for v in replay["vehicles"]]}
     try:
         server = start_server(scene, args, replay=replay)
     except OSError as error:
@@ -75,6 +77,11 @@ def show_replay(replay: dict, geometry: dict, args: argparse.Namespace, title: s
 def scenario_geometry(scenario) -> dict:
     """The drawn vehicle of a scenario: quad.fmu's defaults with the scenario's start values."""
     return vehicle_geometry(scenario.start_values, scenario.name)
+
+
+def scenario_wind(scenario) -> list[float]:
+    """A scenario's steady wind (its constant wind_x/y/z inputs), ENU m/s."""
+    return [float(scenario.constants.get(f"wind_{a}", 0.0)) for a in "xyz"]
 
 
 def _view(args: argparse.Namespace) -> int:
