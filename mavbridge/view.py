@@ -35,6 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             "CSV (`quadfmu view FILE` replays it)")
 
 
+def outputs_of(vehicle) -> tuple[str, ...]:
+    """The VIEW_OUTPUTS this vehicle's FMU has (an FMU of one's own may lack the gusts)."""
+    return tuple(n for n in VIEW_OUTPUTS if n in vehicle.host.vars)
+
+
 def wind_of(parameters: dict) -> list[float]:
     """The steady wind (ENU, m/s) of the FMU start values, as the page draws it."""
     return [float(parameters.get(f"wind_{a}", 0.0)) for a in "xyz"]
@@ -48,7 +53,7 @@ def start_view(vehicles: list, names: list[str], args: argparse.Namespace, title
              "vehicles": [vehicle_geometry(v.host.param_values, name) for v, name in zip(vehicles, names)]}
     server = start_server(scene, args, feed=feed)
     for i, v in enumerate(vehicles):
-        v.add_tap(Tap(feed.callback(i), names=VIEW_OUTPUTS, wall_interval=1.0 / VIEW_RATE))
+        v.add_tap(Tap(feed.callback(i), names=outputs_of(v), wall_interval=1.0 / VIEW_RATE))
     return server
 
 
@@ -63,12 +68,12 @@ class Recorder:
         self._writer = csv.writer(self._file)
         self._writer.writerow(RECORD_COLUMNS)
         for v in vehicles:
-            v.add_tap(Tap(self._row_writer(v.instance), names=VIEW_OUTPUTS, sim_interval=RECORD_INTERVAL))
+            v.add_tap(Tap(self._row_writer(v.instance), names=outputs_of(v), sim_interval=RECORD_INTERVAL))
 
     def _row_writer(self, instance: int):
-        def write(sim_time: float, values: dict) -> None:
-            self._writer.writerow([f"{sim_time:.6f}", instance, *(repr(values[n]) for n in VIEW_OUTPUTS),
-                                   int(bool(values["armed"]))])
+        def write(sim_time: float, values: dict) -> None:  # a missing output is an empty cell
+            self._writer.writerow([f"{sim_time:.6f}", instance, *(repr(values[n]) if n in values else ""
+                                                                  for n in VIEW_OUTPUTS), int(bool(values["armed"]))])
         return write
 
     def close(self) -> None:
