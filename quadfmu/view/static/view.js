@@ -16,7 +16,7 @@ const $ = (id) => document.getElementById(id);
 const config = await (await fetch('/scene.json')).json();
 
 // The hook tests and scripts read: frames drawn, each vehicle's state and where it is on the screen.
-const hook = { frames: 0, messages: 0, ready: false, mode: config.mode, time: null, scene: null };
+const hook = { frames: 0, messages: 0, ready: false, mode: config.mode, time: null };
 window.quadview = hook;
 
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
@@ -32,7 +32,6 @@ function softwareWebGL() {
 const renderer = new THREE.WebGLRenderer({ canvas, antialias: !softwareWebGL(), preserveDrawingBuffer: true });
 renderer.setPixelRatio(window.devicePixelRatio);
 const scene = new THREE.Scene();
-hook.scene = scene;
 scene.background = new THREE.Color('#dfe6ee');
 scene.add(new THREE.HemisphereLight('#ffffff', '#667766', 2.2));
 const sun = new THREE.DirectionalLight('#ffffff', 1.5);
