@@ -5,7 +5,7 @@ pointer, the last one handed to `addLoggerProxy`. A ctypes callback that has bee
 collected while still registered there crashes the process at the next message. So this
 module owns two callbacks that live as long as the process (a recorder and fmpy's printer),
 re-points the proxy at the recorder before each use, and `restore_default_logger()` points it
-back at fmpy's printer (tests/fmu/conftest.py does that at the end of the session).
+back at fmpy's printer (tests/conftest.py does that at the end of the session).
 
 Independent of quadfmu.host on purpose: the FMU tests drive the FMU through plain fmpy calls, so
 a bug in the product's hosting code cannot hide (or fake) a bug in the FMU.
@@ -49,6 +49,14 @@ class Message:
 
 
 MESSAGES: list[Message] = []
+
+
+def shipped_pythonfmu_binary() -> bytes:
+    """pythonfmu's Linux binary as it ships, before the builder's repairs."""
+    import pythonfmu
+
+    binaries = Path(pythonfmu.__file__).parent / "resources" / "binaries"
+    return (binaries / "linux64" / "libpythonfmu-export.so").read_bytes()
 
 
 def _record(env, instance_name, status, category, message) -> None:
@@ -232,7 +240,7 @@ def _columns(names, rows) -> dict:
 DEFAULTS = {
     "mode": 1, **{f"omega{i}": 0.0 for i in range(1, 5)}, "phi_ref": 0.0, "theta_ref": 0.0, "psi_ref": 0.0,
     "thrust_ref": 0.0, "x_ref": 0.0, "y_ref": 0.0, "z_ref": 0.0, **{f"efficiency{i}": 1.0 for i in range(1, 5)},
-    "wind_x": 0.0, "wind_y": 0.0, "wind_z": 0.0,  # air (issue 13)
+    "wind_x": 0.0, "wind_y": 0.0, "wind_z": 0.0,
 }
 
 
@@ -243,7 +251,7 @@ def core_inputs(values: dict) -> Inputs:
                   thrust_ref=float(g["thrust_ref"]),
                   position_ref=(float(g["x_ref"]), float(g["y_ref"]), float(g["z_ref"])),
                   efficiency=tuple(float(g[f"efficiency{i}"]) for i in range(1, 5)),
-                  wind=(float(g["wind_x"]), float(g["wind_y"]), float(g["wind_z"])))  # air (issue 13)
+                  wind=(float(g["wind_x"]), float(g["wind_y"]), float(g["wind_z"])))
 
 
 def core_vehicle(start: dict, start_time: float = 0.0) -> Vehicle:
