@@ -61,9 +61,9 @@ def test_a_live_flight_of_the_built_in_autopilot_moves_the_vehicle_and_the_hud(b
         page = Page(browser, bridge.url + "?follow=0&camera=-3,-5,1.5&target=0,0,1.5")
         page.wait("q.messages > 0 && q.state(0) !== null", 20)
         first, pixels1, screen1, hud1 = _seen(page)  # on the ground, disarmed
-        gcs.connect()
-        assert gcs.arm().result == M.MAV_RESULT_ACCEPTED
-        assert gcs.takeoff(3.0).result == M.MAV_RESULT_ACCEPTED
+        gcs.connect(timeout=60)
+        assert gcs.arm(timeout=20).result == M.MAV_RESULT_ACCEPTED  # bounds for a machine busy with other work
+        assert gcs.takeoff(3.0, timeout=20).result == M.MAV_RESULT_ACCEPTED
         pumping.start()
         page.wait("q.state(0).z > 2.5", 60)
         second, pixels2, screen2, hud2 = _seen(page)

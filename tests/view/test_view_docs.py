@@ -47,11 +47,10 @@ def _serve(words: list[str], cwd: Path, env: dict) -> dict:
 
 @pytest.mark.slow
 def test_every_command_of_the_view_page_runs_as_typed(quad_fmu, tmp_path):
-    del quad_fmu  # built into the session's user cache, where commands without --fmu find it
     with (tmp_path / "trajectories.csv").open("w", newline="") as f:  # a campaign's file, two runs
         csv.writer(f).writerows([["run_id", "time", "x", "y", "z", "phi", "theta", "psi"],
                                  *([run, t, 0, 0, t, 0, 0, 0] for run in (6, 7) for t in (0.0, 1.0))])
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env = dict(os.environ, PYTHONUNBUFFERED="1", QUADFMU_FMU=str(quad_fmu))  # no first-use build of the native FMU
     ran = []
     for command in _commands():
         if "path/to/" in command:
