@@ -2,15 +2,16 @@
 and ArduCopter SITL hovering on quad.fmu, with `--view` and the page open in headless Chromium,
 against the same flight without `--view`.
 
-    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--repeat 1] [--browser-nice 0]
+    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--repeat 1] [--browser-nice 0] [--no-browser]
+                              [--autopilots px4,ardupilot]
 
 Each flight is tests/plant/sitl_flight.py's `hover-process` (the plant as users run it,
 `mavbridge --autopilot ...` in its own process; simulated time from the autopilot's telemetry),
 in a private network and mount namespace (needs root for `unshare`). With --view, Chromium (Debian's,
 by Playwright, SwiftShader) keeps the page open, following the vehicle, for the whole flight.
 The goal: within 5 %. Chromium draws WebGL on the CPU here, on the cores the autopilot and the
-plant use: --browser-nice lowers its priority, as a browser on a machine with cores to spare would
-cost the flight nothing.
+plant use: --browser-nice lowers its priority, and --no-browser measures `--view` with no page open
+(the taps and the server alone).
 """
 
 from __future__ import annotations
@@ -68,10 +69,11 @@ def inside(args) -> dict:
     thread = None
     if args.view:
         args.plant_arg = ["--view", "--view-port", str(VIEW_PORT)]
+    if args.view and not args.no_browser:
         thread = threading.Thread(target=watch, args=(f"http://127.0.0.1:{VIEW_PORT}/", stop, seen, args.browser_nice),
                                   daemon=True)
         thread.start()
-    else:
+    elif not args.view:
         args.plant_arg = []
     result = hover_process(args)
     stop.set()
@@ -81,10 +83,11 @@ def inside(args) -> dict:
     return result
 
 
-def flight(fmu: Path, autopilot: str, view: bool, hover: float, nice: int) -> dict:
+def flight(fmu: Path, autopilot: str, view: bool, hover: float, nice: int, browser: bool = True) -> dict:
     result = namespaced([__file__, "--inside", "--autopilot", autopilot, "--fmu", str(fmu), "--hover", str(hover),
-                         "--browser-nice", str(nice), *(["--view"] if view else [])], autopilot, timeout=900)
-    if view and (result["browser"].get("error") or not result["browser"].get("messages")):
+                         "--browser-nice", str(nice), *(["--view"] if view else []),
+                         *([] if browser else ["--no-browser"])], autopilot, timeout=900)
+    if view and browser and (result["browser"].get("error") or not result["browser"].get("messages")):
         raise RuntimeError(f"{autopilot}: the page did not follow the flight: {result['browser']}")
     return result
 
@@ -94,6 +97,9 @@ def main() -> int:
     p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
     p.add_argument("--hover", type=float, default=30.0, help="s of hover at --speed 0 (simulation time)")
     p.add_argument("--browser-nice", type=int, default=0, help="nice value for Chromium (0: as any program)")
+    p.add_argument("--no-browser", action="store_true",
+                   help="--view with no page open: the server and its taps alone, without a browser's CPU")
+    p.add_argument("--autopilots", default="px4,ardupilot", help="which autopilots (comma-separated)")
     p.add_argument("--repeat", type=int, default=1, help="pairs of flights per autopilot, alternating the order")
     p.add_argument("--json", type=Path, help="also write the figures here")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
@@ -111,13 +117,13 @@ def main() -> int:
             from quadfmu.fmu.build import build_quad
 
             fmu = build_quad(Path(tmp) / "quad.fmu")
-        for autopilot in ("px4", "ardupilot"):
+        for autopilot in args.autopilots.split(","):
             pairs = []
             for i in range(args.repeat):  # ABBA...: a load that drifts during a pair favours neither side
                 pair = {}
                 for view in (False, True) if i % 2 == 0 else (True, False):
                     load = os.getloadavg()[0]
-                    result = flight(fmu, autopilot, view, args.hover, args.browser_nice)
+                    result = flight(fmu, autopilot, view, args.hover, args.browser_nice, not args.no_browser)
                     pair["view" if view else "plain"] = {"real_time_factor": result["real_time_factor"],
                                                          "plant_cpu_share": result["plant_cpu_share"],
                                                          "load_before": load, "load_after": os.getloadavg()[0],
@@ -138,7 +144,8 @@ def main() -> int:
                   f"{view['browser'].get('messages', 0):>12}, {view['browser'].get('frames', 0)}")
         ratios = sorted(f["ratio"] for f in pairs)
         print(f"{name}: median ratio {ratios[len(ratios) // 2]:.3f} over {len(ratios)} pair(s)")
-    print(f"Chromium's nice value: {args.browser_nice}")
+    print("no page open: --view's server and taps alone" if args.no_browser else
+          f"Chromium's nice value: {args.browser_nice}")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1))
     return 0
