@@ -29,6 +29,7 @@ BENCHMARKS = {
     "air": "the air options: cost per step of drag, wind, turbulence, ground effect",
     "autopilots": "plant mode: PX4 and ArduCopter SITL on quad.fmu, speed and the plant's CPU share",
     "view": "the 3D view: PX4 and ArduCopter SITL at speed 0 with the page open in headless Chromium vs without --view",
+    "campaign": "campaigns: PX4 and ArduCopter missions per wall second, 1 vs 2 at a time, against by hand",
 }
 RESULTS = HERE / "results.md"
 

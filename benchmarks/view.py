@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import threading
@@ -26,8 +27,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / "benchmarks"), str(REPO / "tests" / "plant"), str(REPO / "tests" / "view")]
-from autopilots import namespaced  # noqa: E402
+sys.path[:0] = [str(REPO / "tests" / "plant"), str(REPO / "tests" / "view")]
 
 VIEW_PORT = 8765  # inside the namespace nothing else listens
 GOAL = 0.05
@@ -80,6 +80,21 @@ def inside(args) -> dict:
     if thread is not None:
         thread.join(timeout=30)
     result["browser"] = seen
+    return result
+
+
+def namespaced(args: list[str], what: str, timeout: float = 900) -> dict:
+    """`python ARGS` in a private network and mount namespace: the result of its last `RESULT {json}`
+    line, which must say ok (else RuntimeError naming `what`, with the logs)."""
+    env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
+    proc = subprocess.run(["unshare", "-n", "-m", sys.executable, *args], capture_output=True, text=True, env=env,
+                          timeout=timeout)
+    lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+    if not lines:
+        raise RuntimeError(f"{what}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    result = json.loads(lines[-1][7:])
+    if not result["ok"]:
+        raise RuntimeError(f"{what}: {result['error']}\n{result.get('logs', '')[-2000:]}")
     return result
 
 

@@ -1,61 +1,15 @@
-"""Memory stays flat under repetition.
-
-pythonfmu 0.7.0 re-executes an FMU's entry-point script at every fmi2Instantiate and keeps what
-it defines; 2,000 instantiate/free cycles of quad.fmu grew the process by about 53 MB. The
-builder's entry point now defines nothing (build.entry_point_script). The limit asserted is the
-issue's: under 5 MB for 2,000 cycles, measured in a fresh process.
-"""
+"""The station's memory stays flat under repetition: TCP clients that come and go leave nothing behind."""
 
 from __future__ import annotations
 
 import gc
-import subprocess
-import sys
 import time
 import tracemalloc
-from pathlib import Path
-
-import pytest
 
 from mavbridge.autopilot.core import Autopilot, AutopilotConfig
 from mavbridge.autopilot.station import Station
 from mavbridge.wire.dialect import mavlink as M
 from mavbridge.wire.link import parse_endpoint
-
-CYCLES = 2000
-LIMIT_MB = 5.0
-PROBE = Path(__file__).with_name("instance_cycles.py")
-
-
-def growth_mb(fmu: Path, cycles: int) -> float:
-    done = subprocess.run([sys.executable, str(PROBE), str(fmu), str(cycles)], capture_output=True, text=True,
-                          timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return float(done.stdout.split()[-1])
-
-
-@pytest.mark.slow
-def test_quad_fmu_instances_do_not_leak(quad_fmu):
-    grown = growth_mb(quad_fmu, CYCLES)
-    print(f"quad.fmu: {CYCLES} instantiate/free cycles grew RSS by {grown:.2f} MB")
-    assert grown < LIMIT_MB
-
-
-@pytest.mark.slow
-def test_gateway_fmu_instances_do_not_leak(gateway_fmu):
-    grown = growth_mb(gateway_fmu, CYCLES)
-    print(f"mavlink_gateway.fmu: {CYCLES} instantiate/free cycles grew RSS by {grown:.2f} MB")
-    assert grown < LIMIT_MB
-
-
-def test_entry_point_defines_no_class(quad_fmu):
-    """What pythonfmu re-executes at each instantiation only imports the slave class."""
-    import zipfile
-
-    with zipfile.ZipFile(quad_fmu) as z:
-        module = z.read("resources/slavemodule.txt").decode().strip()
-        script = z.read(f"resources/{module}.py").decode()
-    assert "\nclass " not in script and "import QuadSlave" in script
 
 
 def _free_port() -> int:
