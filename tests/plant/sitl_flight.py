@@ -424,17 +424,22 @@ def _connect(url: str, f: Flight) -> Gcs:
             time.sleep(0.3)
 
 
-def _arm(f: Flight, g: Gcs, sim_timeout: float) -> None:
+def asking(ok, ask, every: float = 1.0):
+    """A condition for a wait: ok(), asking again with ask() at most every `every` s until it holds."""
     next_try = 0.0
 
-    def armed() -> bool:
+    def condition() -> bool:
         nonlocal next_try
-        if not g.armed() and time.monotonic() > next_try:
-            g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            next_try = time.monotonic() + 1.0
-        return g.armed()
+        if not ok() and time.monotonic() > next_try:
+            ask()
+            next_try = time.monotonic() + every
+        return ok()
 
-    f.wait("armed", armed, sim_timeout)
+    return condition
+
+
+def _arm(f: Flight, g: Gcs, sim_timeout: float) -> None:
+    f.wait("armed", asking(g.armed, lambda: g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)), sim_timeout)
 
 
 def _takeoff_guided(f: Flight, g: Gcs, altitude: float) -> None:
@@ -615,8 +620,8 @@ def hover_process(args) -> dict:
     g = None
     try:
         plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", args.autopilot, "--fmu", args.fmu,
-                                  "--speed", str(args.speed), "-q"], stdout=open(tmp / "plant.log", "w"),  # noqa: SIM115
-                                 stderr=subprocess.STDOUT)
+                                  "--speed", str(args.speed), "-q", *getattr(args, "plant_arg", [])],
+                                 stdout=open(tmp / "plant.log", "w"), stderr=subprocess.STDOUT)  # noqa: SIM115
         procs.append(plant)
         height = 2.5 if args.autopilot == "px4" else 5.0
         if args.autopilot == "px4":
@@ -707,6 +712,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--turbulence", type=parse_turbulence, help="SIGMA[,SIGMA_Z] m/s (mavbridge --turbulence)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="hover: which autopilot")
     p.add_argument("--hover", type=float, default=60.0, help="hover: seconds of simulation time")
+    p.add_argument("--plant-arg", action="append", default=[], help="hover-process: one more mavbridge option")
     args = p.parse_args(argv)
     if os.environ.get("QUADFMU_NETNS") == "1":
         isolate(args)

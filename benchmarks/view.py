@@ -1,0 +1,170 @@
+"""Benchmark: does a browser watching the flight slow it? The speed-0 real-time factor of real PX4
+and ArduCopter SITL hovering on quad.fmu, with `--view` and the page open in headless Chromium,
+against the same flight without `--view`.
+
+    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--repeat 1] [--browser-nice 0] [--no-browser]
+                              [--autopilots px4,ardupilot]
+
+Each flight is tests/plant/sitl_flight.py's `hover-process` (the plant as users run it,
+`mavbridge --autopilot ...` in its own process; simulated time from the autopilot's telemetry),
+in a private network and mount namespace (needs root for `unshare`). With --view, Chromium (Debian's,
+by Playwright, SwiftShader) keeps the page open, following the vehicle, for the whole flight.
+The goal: within 5 %. Chromium draws WebGL on the CPU here, on the cores the autopilot and the
+plant use: --browser-nice lowers its priority, and --no-browser measures `--view` with no page open
+(the taps and the server alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO / "tests" / "plant"), str(REPO / "tests" / "view")]
+
+VIEW_PORT = 8765  # inside the namespace nothing else listens
+GOAL = 0.05
+
+
+def watch(url: str, stop: threading.Event, seen: dict, nice: int) -> None:
+    """Keep the page open until `stop`; count what it received and drew."""
+    from browser import Page, launch
+    from playwright.sync_api import sync_playwright
+
+    if nice:
+        os.nice(nice)  # this thread only (Linux); the browser it starts inherits it
+    try:
+        with sync_playwright() as playwright:
+            browser = launch(playwright)
+            deadline = time.monotonic() + 120
+            while True:  # the plant opens its server when it starts
+                try:
+                    page = Page(browser, url, timeout=30)
+                    break
+                except Exception:  # not listening yet (Playwright raises its own Error)
+                    if time.monotonic() > deadline:
+                        raise
+                    time.sleep(0.5)
+            while not stop.wait(1.0):
+                seen.update(page.hook("({messages: q.messages, frames: q.frames})"))
+            seen["errors"] = page.errors
+            browser.close()
+    except Exception as error:  # noqa: BLE001 - reported with the figures
+        seen["error"] = f"{type(error).__name__}: {error}"
+
+
+def inside(args) -> dict:
+    from sitl_flight import hover_process, isolate
+
+    isolate(args)
+    seen: dict = {}
+    stop = threading.Event()
+    thread = None
+    if args.view:
+        args.plant_arg = ["--view", "--view-port", str(VIEW_PORT)]
+    if args.view and not args.no_browser:
+        thread = threading.Thread(target=watch, args=(f"http://127.0.0.1:{VIEW_PORT}/", stop, seen, args.browser_nice),
+                                  daemon=True)
+        thread.start()
+    elif not args.view:
+        args.plant_arg = []
+    result = hover_process(args)
+    stop.set()
+    if thread is not None:
+        thread.join(timeout=30)
+    result["browser"] = seen
+    return result
+
+
+def namespaced(args: list[str], what: str, timeout: float = 900) -> dict:
+    """`python ARGS` in a private network and mount namespace: the result of its last `RESULT {json}`
+    line, which must say ok (else RuntimeError naming `what`, with the logs)."""
+    env = dict(os.environ, QUADFMU_NETNS="1", PYTHONPATH=str(REPO))
+    proc = subprocess.run(["unshare", "-n", "-m", sys.executable, *args], capture_output=True, text=True, env=env,
+                          timeout=timeout)
+    lines = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+    if not lines:
+        raise RuntimeError(f"{what}: no result\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    result = json.loads(lines[-1][7:])
+    if not result["ok"]:
+        raise RuntimeError(f"{what}: {result['error']}\n{result.get('logs', '')[-2000:]}")
+    return result
+
+
+def flight(fmu: Path, autopilot: str, view: bool, hover: float, nice: int, browser: bool = True) -> dict:
+    result = namespaced([__file__, "--inside", "--autopilot", autopilot, "--fmu", str(fmu), "--hover", str(hover),
+                         "--browser-nice", str(nice), *(["--view"] if view else []),
+                         *([] if browser else ["--no-browser"])], autopilot, timeout=900)
+    if view and browser and (result["browser"].get("error") or not result["browser"].get("messages")):
+        raise RuntimeError(f"{autopilot}: the page did not follow the flight: {result['browser']}")
+    return result
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
+    p.add_argument("--hover", type=float, default=30.0, help="s of hover at --speed 0 (simulation time)")
+    p.add_argument("--browser-nice", type=int, default=0, help="nice value for Chromium (0: as any program)")
+    p.add_argument("--no-browser", action="store_true",
+                   help="--view with no page open: the server and its taps alone, without a browser's CPU")
+    p.add_argument("--autopilots", default="px4,ardupilot", help="which autopilots (comma-separated)")
+    p.add_argument("--repeat", type=int, default=1, help="pairs of flights per autopilot, alternating the order")
+    p.add_argument("--json", type=Path, help="also write the figures here")
+    p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--autopilot", default="px4", help=argparse.SUPPRESS)
+    p.add_argument("--view", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.inside:
+        args.speed, args.fmu = 0.0, str(args.fmu)
+        print("RESULT " + json.dumps(inside(args)), flush=True)
+        return 0
+    figures = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu = args.fmu
+        if fmu is None:
+            from quadfmu.fmu.build import build_quad
+
+            fmu = build_quad(Path(tmp) / "quad.fmu")
+        for autopilot in args.autopilots.split(","):
+            pairs = []
+            for i in range(args.repeat):  # ABBA...: a load that drifts during a pair favours neither side
+                pair = {}
+                for view in (False, True) if i % 2 == 0 else (True, False):
+                    load = os.getloadavg()[0]
+                    result = flight(fmu, autopilot, view, args.hover, args.browser_nice, not args.no_browser)
+                    pair["view" if view else "plain"] = {"real_time_factor": result["real_time_factor"],
+                                                         "plant_cpu_share": result["plant_cpu_share"],
+                                                         "load_before": load, "load_after": os.getloadavg()[0],
+                                                         "browser": result["browser"]}
+                pair["ratio"] = pair["view"]["real_time_factor"] / pair["plain"]["real_time_factor"]
+                pairs.append(pair)
+            figures[autopilot] = pairs
+    print(f"the machine is shared (2 cores, several people's work): load average 1 min now {os.getloadavg()[0]:.1f}; "
+          "above 2, other work competes for the cores and the figures scatter")
+    print(f"{'autopilot':<10} {'without --view':>15} {'with the page open':>19} {'ratio':>7} {'goal':>6} "
+          f"{'load (min..max)':>18} {'page: messages, frames':>23}")
+    for name, pairs in figures.items():
+        for f in pairs:
+            plain, view = f["plain"], f["view"]
+            loads = sorted(x for side in (plain, view) for x in (side["load_before"], side["load_after"]))
+            print(f"{name:<10} {plain['real_time_factor']:>14.2f}x {view['real_time_factor']:>18.2f}x "
+                  f"{f['ratio']:>7.3f} {1 - GOAL:>5.2f}+ {loads[0]:>8.1f}..{loads[-1]:<8.1f} "
+                  f"{view['browser'].get('messages', 0):>12}, {view['browser'].get('frames', 0)}")
+        ratios = sorted(f["ratio"] for f in pairs)
+        print(f"{name}: median ratio {ratios[len(ratios) // 2]:.3f} over {len(ratios)} pair(s)")
+    print("no page open: --view's server and taps alone" if args.no_browser else
+          f"Chromium's nice value: {args.browser_nice}")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
