@@ -5,9 +5,14 @@ it runs with, so a C file can never be staler than the Python it came from, and 
 `sources/` carries the generated files so anyone can recompile it without Python.
 
 The FMU holds
-    modelDescription.xml             quad.fmu's, written from the same variable table, plus SourceFiles
-    binaries/<platform>/quad_native  compiled here: cc -std=c99 -O2, libm only
+    modelDescription.xml             quad.fmu's variables, written from the same table, plus SourceFiles
+    binaries/<platform>/quad_native  this machine's: cc -std=c99 -O2, libm only; the others (with
+                                     the `native` extra): cross-compiled by zig cc (platforms.py)
     sources/                         everything needed to compile it elsewhere
+
+One library exports both APIs: FMI 2.0 (fmi2_quad.c) and FMI 3.0 (fmi3_quad.c, a layer over
+the FMI 2.0 calls), so quad_native.fmu (FMI 2.0) and quad_native_fmi3.fmu (FMI 3.0) carry the
+same binaries and give the same results.
 """
 
 from __future__ import annotations
@@ -27,16 +32,20 @@ from xml.etree import ElementTree as ET
 
 from ..fmu.build import model_description, quad_spec
 from .model import generate
+from .platforms import Platform, cross_compile, host_platform, platforms_of, zig_available
 
 MODEL_IDENTIFIER = "quad_native"
 HAND_WRITTEN = Path(__file__).resolve().parent / "c"
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+PREBUILT = Path(__file__).resolve().parent / "prebuilt"  # a wheel's binary for its platform (setup.py)
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h",
+               "fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 # the SourceFiles, in compilation order
-C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "fmi2_quad.c")
+C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "fmi2_quad.c", "fmi3_quad.c")
 # C99 without GNU extensions and no contraction: no a*b+c becomes a fused multiply-add, so the C
 # rounds exactly as Python does. -fno-math-errno changes no result (libm still computes every
 # value; sqrt becomes the instruction), it only drops errno bookkeeping.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-fno-math-errno", "-Wall", "-Wextra")
+FMU_NAMES = {2: f"{MODEL_IDENTIFIER}.fmu", 3: f"{MODEL_IDENTIFIER}_fmi3.fmu"}
 
 
 class NativeBuildError(RuntimeError):
@@ -78,14 +87,8 @@ def compiler() -> str:
     for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if name and shutil.which(name):
             return name
-    raise NativeBuildError("no C compiler found (set CC, or install one: apt-get install gcc)")
-
-
-def platform() -> tuple[str, str]:
-    """(FMI 2.0 binaries folder, shared library suffix) of this machine."""
-    import fmpy
-
-    return fmpy.platform, fmpy.sharedLibraryExtension
+    raise NativeBuildError("no C compiler found (set CC, or install one: apt-get install gcc; "
+                           "or pip install 'quadfmu[native]' for zig's)")
 
 
 def compile_binary(sources: Path, target: Path) -> None:
@@ -97,19 +100,110 @@ def compile_binary(sources: Path, target: Path) -> None:
         raise NativeBuildError(f"compiling quad_native failed ({' '.join(command)}):\n{result.stderr}")
 
 
-def native_model_description(tag: str) -> bytes:
-    """quad.fmu's modelDescription.xml from the same table, for a compiled source FMU."""
+def prebuilt_binary(tag: str, platform: Platform) -> Path | None:
+    """The installed package's binary for `platform`, if it was compiled from sources with this tag."""
+    binary = PREBUILT / (platform.fmi2 or platform.fmi3 or "") / f"{MODEL_IDENTIFIER}{platform.suffix}"
+    tag_file = PREBUILT / "tag"
+    if binary.is_file() and tag_file.is_file() and tag_file.read_text().strip() == tag:
+        return binary
+    return None
+
+
+# this machine's binary, by build tag: the FMI 2.0 and FMI 3.0 FMUs of one build carry the same
+# library, compiled once in a process
+_host_binaries: dict[str, bytes] = {}
+
+
+def platform_binary(platform: Platform, sources: Path, tag: str, target: Path, work: Path) -> None:
+    """Write quad_native for `platform` to `target`: this machine's with its C compiler (else zig's,
+    else the package's prebuilt one); any other with zig cc."""
+    if platform not in (host_platform(2), host_platform(3)):
+        cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
+        return
+    if tag not in _host_binaries:
+        try:
+            compile_binary(sources, target)
+        except NativeBuildError as no_compiler:
+            prebuilt = prebuilt_binary(tag, platform)
+            if prebuilt is not None and "no C compiler" in str(no_compiler):
+                shutil.copyfile(prebuilt, target)
+            elif zig_available():
+                cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
+            else:
+                raise
+        _host_binaries[tag] = target.read_bytes()
+    target.write_bytes(_host_binaries[tag])
+
+
+def native_model_description(tag: str, fmi_version: int = 2) -> bytes:
+    """quad.fmu's modelDescription.xml from the same table, for a compiled source FMU (FMI 2.0 or 3.0)."""
     spec = replace(quad_spec(), model_identifier=MODEL_IDENTIFIER,
-                   description=quad_spec().description.replace("FMI 2.0 Co-Simulation",
-                                                               "compiled C, FMI 2.0 Co-Simulation"))
+                   description=quad_spec().description.replace(
+                       "FMI 2.0 Co-Simulation", f"compiled C, FMI {fmi_version}.0 Co-Simulation"))
     root = ET.fromstring(model_description(spec, tag))
     root.set("guid", guid(tag))
     root.set("generationTool", "quadfmu build --native (C traced from quadfmu.core)")
     cs = root.find("CoSimulation")
     cs.set("needsExecutionTool", "false")
-    files = ET.SubElement(cs, "SourceFiles")
+    if fmi_version == 3:
+        root = fmi3_model_description(root)
+    else:
+        files = ET.SubElement(cs, "SourceFiles")
+        for name in C_FILES:
+            ET.SubElement(files, "File", {"name": name})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+
+
+def fmi3_model_description(fmi2: ET.Element) -> ET.Element:
+    """The FMI 3.0 form of an FMI 2.0 modelDescription: the same variables, value references,
+    units, start values and experiment; the guid becomes the instantiationToken."""
+    attrib = {k: v for k, v in fmi2.attrib.items() if k not in ("guid", "numberOfEventIndicators")}
+    root = ET.Element("fmiModelDescription", {**attrib, "fmiVersion": "3.0", "instantiationToken": fmi2.get("guid")})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_IDENTIFIER,
+        "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true",
+        "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "hasEventMode": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+        "providesIntermediateUpdate": "false",
+    })
+    for name in ("UnitDefinitions", "LogCategories", "DefaultExperiment"):
+        if (element := fmi2.find(name)) is not None:
+            root.append(element)
+    variables = ET.SubElement(root, "ModelVariables")
+    # FMI 3.0 wants its independent variable declared; it takes the first free value reference
+    ET.SubElement(variables, "Float64", {"name": "time", "valueReference": str(len(fmi2.find("ModelVariables"))),
+                                         "causality": "independent", "variability": "continuous", "unit": "s",
+                                         "description": "simulation time"})
+    references = []
+    for sv in fmi2.find("ModelVariables"):
+        typed = sv[0]
+        references.append(sv.get("valueReference"))
+        ET.SubElement(variables, FMI3_TYPES[typed.tag], {**sv.attrib, **typed.attrib})
+    structure = ET.SubElement(root, "ModelStructure")
+    for fmi2_list, fmi3_name in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+        for unknown in fmi2.find("ModelStructure").findall(f"{fmi2_list}/Unknown"):
+            ET.SubElement(structure, fmi3_name, {"valueReference": references[int(unknown.get("index")) - 1]})
+    return root
+
+
+def build_description() -> bytes:
+    """sources/buildDescription.xml: FMI 3.0's list of the source files and how to compile them."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    config = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": MODEL_IDENTIFIER})
+    files = ET.SubElement(config, "SourceFileSet", {"language": "C99", "compilerOptions": "-ffp-contract=off"})
     for name in C_FILES:
-        ET.SubElement(files, "File", {"name": name})
+        ET.SubElement(files, "SourceFile", {"name": name})
+    ET.SubElement(config, "Library", {"name": "m", "description": "libm (not on Windows)"})
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -130,22 +224,47 @@ def documentation() -> str:
             f"logged (category logStatusError).</p><h2>Variables</h2>{variables_table(QUAD_VARIABLES)}</body></html>")
 
 
-def build_native(dest: Path | str = f"{MODEL_IDENTIFIER}.fmu") -> Path:
-    """Write quad_native.fmu to `dest` (default: in the current directory); returns it."""
-    dest = Path(dest)
-    folder, suffix = platform()
+def build_native(dest: Path | str | None = None, fmi_version: int = 2, platforms: str = "host",
+                 announce: Callable[[str], None] | None = None) -> Path:
+    """Write quad_native.fmu (FMI 2.0) or quad_native_fmi3.fmu (`fmi_version` 3) to `dest` (default:
+    that name in the current directory); returns it. `platforms`: "host" (this machine's binary) or
+    "all" (every platform of platforms.py; those that need the missing cross compiler are left out,
+    and `announce` is told which in one line)."""
+    if fmi_version not in FMU_NAMES:
+        raise NativeBuildError(f"FMI version {fmi_version!r}: quad_native is built for FMI 2 or 3")
+    if platforms not in ("host", "all"):
+        raise NativeBuildError(f"platforms {platforms!r}: 'host' or 'all'")
+    dest = Path(dest if dest is not None else FMU_NAMES[fmi_version])
+    host = host_platform(fmi_version)
+    if host is None:
+        raise NativeBuildError(f"this machine ({sys.platform}, {os.uname().machine if hasattr(os, 'uname') else '?'}) "
+                               "is none of quad_native's platforms")
+    chosen = platforms_of(fmi_version) if platforms == "all" else [host]
+    if not zig_available():
+        left_out = [p.folder(fmi_version) for p in chosen if p is not host]
+        chosen = [host]
+        if left_out and announce is not None:
+            announce(f"quad_native: left out {', '.join(left_out)} (cross-compiling needs zig: "
+                     "pip install 'quadfmu[native]')")
     with tempfile.TemporaryDirectory(prefix="quadfmu_native_") as tmp:
         tmp = Path(tmp)
         sources = tmp / "sources"
         tag = write_sources(sources)
-        binary = tmp / f"{MODEL_IDENTIFIER}{suffix}"
-        compile_binary(sources, binary)
+        if fmi_version == 3:
+            (sources / "buildDescription.xml").write_bytes(build_description())
+        binaries = []
+        for p in chosen:
+            binary = tmp / "binaries" / p.folder(fmi_version) / f"{MODEL_IDENTIFIER}{p.suffix}"
+            binary.parent.mkdir(parents=True)
+            platform_binary(p, sources, tag, binary, tmp)
+            binaries.append(binary)
         dest.parent.mkdir(parents=True, exist_ok=True)
         partial = dest.with_name(f".{dest.name}.{os.getpid()}.part")
         try:
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
-                z.writestr("modelDescription.xml", native_model_description(tag))
-                z.write(binary, f"binaries/{folder}/{binary.name}")
+                z.writestr("modelDescription.xml", native_model_description(tag, fmi_version))
+                for binary in binaries:
+                    z.write(binary, binary.relative_to(tmp).as_posix())
                 for f in sorted(sources.iterdir()):
                     z.write(f, f"sources/{f.name}")
                 z.writestr("documentation/index.html", documentation())
