@@ -24,11 +24,18 @@ def _build(args: argparse.Namespace) -> int:
     except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
         print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
         return 2
+    if args.fmi_version != 2 and not args.native:
+        print(f"quadfmu build: --fmi-version {args.fmi_version}: only quad_native (--native) is built for FMI 3.0",
+              file=sys.stderr)
+        return 2
     builders = [(f"{spec.model_identifier}.fmu", partial(build_fmu, spec)) for spec in specs]
     if args.native:  # not part of --all: it needs a C compiler
-        from .native.build import build_native
+        from .native.build import FMU_NAMES, build_native
 
-        builders.append(("quad_native.fmu", build_native))
+        builders.append((FMU_NAMES[args.fmi_version],
+                         partial(build_native, fmi_version=args.fmi_version,
+                                 platforms="host" if args.host_only else "all",
+                                 announce=partial(print, file=sys.stderr))))
     out = Path(args.output) if args.output else Path.cwd()
     if len(builders) > 1 and out.suffix == ".fmu":
         print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",
@@ -77,6 +84,11 @@ def make_parser() -> argparse.ArgumentParser:
                        help="build quad_native.fmu, the model compiled to C (needs a C compiler)")
     build.add_argument("--all", action="store_true", help="build quad.fmu and mavlink_gateway.fmu (add --native for "
                                                           "all three)")
+    build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                       help="with --native: 3 writes quad_native_fmi3.fmu, the FMI 3.0 build (default 2)")
+    build.add_argument("--host-only", action="store_true",
+                       help="with --native: this machine's binary only (default: every platform zig can "
+                            "cross-compile for; see docs/native.md)")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
     cosim.add_argument("system", help="a .ssd file, a folder with SystemStructure.ssd, or a shipped system's name "

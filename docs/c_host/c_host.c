@@ -1,6 +1,7 @@
 /* A minimal FMI 2.0 Co-Simulation host in C, to show how a non-Python host runs quad.fmu or
  * quad_native.fmu.
  * Build:  gcc -O2 -o c_host c_host.c -ldl -I<fmpy>/c-code
+ *         (Windows, aarch64 Linux, macOS: the same source, e.g. with zig cc -target x86_64-windows-gnu)
  * Run:    ./c_host <unzipped quad_native.fmu> GUID quad_native VR_phi0 VR_z VR_phi [STEPS]
  *         LD_PRELOAD=<libpython3.x.so> ./c_host <unzipped quad.fmu> GUID quad VR_phi0 VR_z VR_phi [STEPS]
  * quad_native.fmu is compiled C: nothing to preload. pythonfmu's binary (quad.fmu) is not linked
@@ -8,13 +9,54 @@
  * standard library (its code is in resources/).
  * STEPS (default 500) steps of 10 ms are taken; the wall time of the stepping loop is printed. */
 #define _POSIX_C_SOURCE 199309L
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include "fmi2Functions.h"
+
+/* the FMU's binaries/ folder for this platform, and how a library is loaded here */
+#ifdef _WIN32
+#include <windows.h>
+#define PLATFORM "win64"
+#define SUFFIX ".dll"
+#define LOAD_LIBRARY(path) ((void *)LoadLibraryA(path))
+#define SYMBOL(lib, name) ((void *)GetProcAddress((HMODULE)(lib), name))
+#define LOAD_ERROR() "LoadLibrary failed"
+static double seconds(int cpu) {
+    if (cpu) {
+        FILETIME created, exited, kernel, user;
+        GetProcessTimes(GetCurrentProcess(), &created, &exited, &kernel, &user);
+        return 1e-7 * (double)(((unsigned long long)user.dwHighDateTime << 32 | user.dwLowDateTime) +
+                               ((unsigned long long)kernel.dwHighDateTime << 32 | kernel.dwLowDateTime));
+    }
+    LARGE_INTEGER now, frequency;
+    QueryPerformanceCounter(&now);
+    QueryPerformanceFrequency(&frequency);
+    return (double)now.QuadPart / (double)frequency.QuadPart;
+}
+#else
+#include <dlfcn.h>
+#include <time.h>
+#if defined(__APPLE__)
+#define PLATFORM "darwin64"
+#define SUFFIX ".dylib"
+#elif defined(__aarch64__)
+#define PLATFORM "aarch64-linux"
+#define SUFFIX ".so"
+#else
+#define PLATFORM "linux64"
+#define SUFFIX ".so"
+#endif
+#define LOAD_LIBRARY(path) dlopen(path, RTLD_NOW | RTLD_LOCAL)
+#define SYMBOL(lib, name) dlsym(lib, name)
+#define LOAD_ERROR() dlerror()
+static double seconds(int cpu) { /* wall time, or this process's CPU time (a shared machine) */
+    struct timespec t;
+    clock_gettime(cpu ? CLOCK_PROCESS_CPUTIME_ID : CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+#endif
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
@@ -28,11 +70,11 @@ int main(int argc, char **argv) {
         return 2;
     }
     char path[4096], uri[4200];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", argv[1], argv[3]);
+    snprintf(path, sizeof path, "%s/binaries/" PLATFORM "/%s" SUFFIX, argv[1], argv[3]);
     snprintf(uri, sizeof uri, "file://%s/resources", argv[1]);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 1; }
-#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name); if (!name) { fprintf(stderr, "no %s\n", #name); return 1; }
+    void *lib = LOAD_LIBRARY(path);
+    if (!lib) { fprintf(stderr, "loading %s: %s\n", path, LOAD_ERROR()); return 1; }
+#define LOAD(name) name##TYPE *name = (name##TYPE *)SYMBOL(lib, #name); if (!name) { fprintf(stderr, "no %s\n", #name); return 1; }
     LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2SetReal)
     LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
@@ -50,18 +92,14 @@ int main(int argc, char **argv) {
     fmi2ExitInitializationMode(c);
     fmi2Real values[2];
     fmi2ValueReference refs[2] = {z, phi};
-    struct timespec t0, t1, c0, c1; /* wall time, and this process's CPU time (a shared machine) */
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
+    const double t0 = seconds(0), c0 = seconds(1);
     for (int i = 0; i < steps; ++i) {
         if (fmi2DoStep(c, i * 0.01, 0.01, fmi2True) != fmi2OK) { fprintf(stderr, "doStep failed\n"); return 1; }
         fmi2GetReal(c, refs, 2, values); /* a host reads outputs after every step */
     }
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
-    const double wall = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
-    const double cpu = (double)(c1.tv_sec - c0.tv_sec) + 1e-9 * (double)(c1.tv_nsec - c0.tv_nsec);
+    const double wall = seconds(0) - t0, cpu = seconds(1) - c0;
     printf("t=%g z=%.6f phi=%.6f\n", steps * 0.01, values[0], values[1]);
+    printf("exact z=%a phi=%a\n", values[0], values[1]); /* every bit, to compare platforms */
     printf("wall=%.6f s cpu=%.6f s for %d steps of 10 ms: %.0fx real time\n", wall, cpu, steps, steps * 0.01 / wall);
     fflush(stdout);
     fmi2Terminate(c);
