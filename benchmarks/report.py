@@ -1,6 +1,6 @@
 """Run the benchmark scripts and write their output, as printed, into benchmarks/results.md.
 
-    python benchmarks/report.py [core fmu sweep bridge]     (default: all four; several minutes)
+    python benchmarks/report.py [core fmu sweep bridge native]     (default: all five; several minutes)
 
 The documentation's benchmarks page includes that file: its figures come from these scripts'
 own output in one run each, never typed by hand. The machine and the date head the file.
@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("core", "fmu", "sweep", "bridge")
+SCRIPTS = ("core", "fmu", "sweep", "bridge", "native")
 RESULTS = HERE / "results.md"
 
 
