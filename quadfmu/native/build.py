@@ -274,6 +274,23 @@ def build_native(dest: Path | str | None = None, fmi_version: int = 2, platforms
     return dest
 
 
+def write_prebuilt(folder: Path | str) -> str:
+    """Compile this machine's quad_native into `folder` (a wheel's quadfmu/native/prebuilt/), with
+    the tag of its sources; returns the tag."""
+    folder = Path(folder)
+    host = host_platform(2)
+    if host is None:
+        raise NativeBuildError("this machine is none of quad_native's platforms")
+    with tempfile.TemporaryDirectory(prefix="quadfmu_native_") as tmp:
+        sources = Path(tmp) / "sources"
+        tag = write_sources(sources)
+        binary = folder / host.fmi2 / f"{MODEL_IDENTIFIER}{host.suffix}"
+        binary.parent.mkdir(parents=True, exist_ok=True)
+        compile_binary(sources, binary)
+    (folder / "tag").write_text(tag + "\n")
+    return tag
+
+
 def native_tag() -> str:
     """The build tag the working tree's sources would give (to tell a stale FMU)."""
     with tempfile.TemporaryDirectory(prefix="quadfmu_native_") as tmp:

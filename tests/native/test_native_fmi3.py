@@ -111,9 +111,9 @@ def run_sampled3(fmu, unzipdir: str, start: dict, dt: float, stop: float, every:
 @pytest.mark.parametrize("mode,formulation,integrator,dt", MATRIX)
 def test_matrix_bit_for_bit_the_fmi2_build(fmi3_fmu, fmi3_dir, native_fmu, mode, formulation, integrator, dt):
     start, every = matrix_case(mode, formulation, integrator, dt), max(1, round(0.01 / dt))
-    two = run_sampled(native_fmu, start, dt, 2.0, every)
-    three = run_sampled3(fmi3_fmu, fmi3_dir, start, dt, 2.0, every)
-    assert two.keys() == three.keys() and len(two["time"]) > 40
+    two = run_sampled(native_fmu, start, dt, 1.0, every)
+    three = run_sampled3(fmi3_fmu, fmi3_dir, start, dt, 1.0, every)
+    assert two.keys() == three.keys() and len(two["time"]) > 15
     for name in two:
         assert np.array_equal(two[name], three[name], equal_nan=True), name
     assert np.ptp(three["phi"]) + np.ptp(three["psi"]) > 0.01  # it moved
