@@ -115,22 +115,24 @@ _host_binaries: dict[str, bytes] = {}
 
 
 def platform_binary(platform: Platform, sources: Path, tag: str, target: Path, work: Path) -> None:
-    """Write quad_native for `platform` to `target`: this machine's with its C compiler (else zig's,
-    else the package's prebuilt one); any other with zig cc."""
+    """Write quad_native for `platform` to `target`: this machine's with its C compiler (without one:
+    the package's prebuilt binary for these sources, else zig's compiler); any other with zig cc."""
     if platform not in (host_platform(2), host_platform(3)):
         cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
         return
+    try:
+        compiler()
+    except NativeBuildError:
+        prebuilt = prebuilt_binary(tag, platform)
+        if prebuilt is not None:
+            shutil.copyfile(prebuilt, target)
+        elif zig_available():
+            cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
+        else:
+            raise
+        return
     if tag not in _host_binaries:
-        try:
-            compile_binary(sources, target)
-        except NativeBuildError as no_compiler:
-            prebuilt = prebuilt_binary(tag, platform)
-            if prebuilt is not None and "no C compiler" in str(no_compiler):
-                shutil.copyfile(prebuilt, target)
-            elif zig_available():
-                cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
-            else:
-                raise
+        compile_binary(sources, target)
         _host_binaries[tag] = target.read_bytes()
     target.write_bytes(_host_binaries[tag])
 
@@ -289,6 +291,18 @@ def write_prebuilt(folder: Path | str) -> str:
         compile_binary(sources, binary)
     (folder / "tag").write_text(tag + "\n")
     return tag
+
+
+def can_build_native() -> bool:
+    """Whether build_native can make this machine's binary: a C compiler, zig's (the `native`
+    extra), or the installed package's prebuilt binary for these sources."""
+    try:
+        compiler()
+        return True
+    except NativeBuildError:
+        pass
+    host = host_platform(2)
+    return host is not None and (zig_available() or prebuilt_binary(native_tag(), host) is not None)
 
 
 def native_tag() -> str:

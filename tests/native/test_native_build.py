@@ -4,6 +4,7 @@ own sources/ by fmpy's CMake path."""
 from __future__ import annotations
 
 import shutil
+import sys
 import zipfile
 from pathlib import Path
 
@@ -83,7 +84,7 @@ def simulate_dir(path: str):
 
 
 def test_cli_builds_it(tmp_path, capsys):
-    assert main(["build", "--native", "-o", str(tmp_path)]) == 0
+    assert main(["build", "--native", "--host-only", "-o", str(tmp_path)]) == 0
     assert (tmp_path / "quad_native.fmu").is_file()
     assert "quad_native.fmu" in capsys.readouterr().out
     assert not (tmp_path / "quad.fmu").exists()
@@ -92,6 +93,7 @@ def test_cli_builds_it(tmp_path, capsys):
 def test_cli_names_a_missing_compiler(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("CC", "no-such-cc")
     monkeypatch.setenv("PATH", str(tmp_path))  # neither cc, gcc nor clang
+    monkeypatch.setitem(sys.modules, "ziglang", None)  # nor zig's (the `native` extra) to fall back on
     assert main(["build", "--native", "-o", str(tmp_path / "x.fmu")]) == 2
     assert "no C compiler" in capsys.readouterr().err
     assert not Path(tmp_path / "x.fmu").exists()

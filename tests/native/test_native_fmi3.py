@@ -99,7 +99,8 @@ def run_sampled3(fmu, unzipdir: str, start: dict, dt: float, stop: float, every:
     try:
         rows = [[quad.t, *quad.get(*quad.outputs)]]
         for i in range(int(round(stop / dt))):
-            assert quad.step(dt) == (False, False, False, pytest.approx(quad.t + dt))
+            reached = quad.step(dt)
+            assert reached == (False, False, False, pytest.approx(quad.t))
             if (i + 1) % every == 0:
                 rows.append([quad.t, *quad.get(*quad.outputs)])
         data = np.array(rows, dtype=float)
