@@ -1,6 +1,6 @@
 """The `quadfmu` command: a thin layer over the library (build, run, sweep, cosim).
 
-Exit codes (docs/robustness.md): 0 done (and every check passed), 1 a run failed or a check
+Exit codes, the same for every subcommand: 0 done (and every check passed), 1 a run failed or a check
 did not pass, 2 bad input (a scenario, FMU file, name, number or path; one line says which),
 3 an internal error (one line; a bug to report), 130 interrupted (Ctrl-C).
 """
@@ -14,13 +14,15 @@ from pathlib import Path
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .fmu.build import build_fmu, spec_named
+    from .registry import QUAD, QUAD_NATIVE, fmu_kind
 
-    models = ["quad"] if not (args.gateway or args.native) or args.all else []
+    models = [QUAD] if not (args.gateway or args.native) or args.all else []
     if args.gateway or args.all:
         models.append("mavlink_gateway")
+    if args.native:  # not part of --all: it needs a C compiler
+        models.append(QUAD_NATIVE)
     try:
-        specs = [spec_named(model) for model in models]
+        kinds = [fmu_kind(model) for model in models]
     except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
         print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
         return 2
@@ -28,14 +30,14 @@ def _build(args: argparse.Namespace) -> int:
         print(f"quadfmu build: --fmi-version {args.fmi_version}: only quad_native (--native) is built for FMI 3.0",
               file=sys.stderr)
         return 2
-    builders = [(f"{spec.model_identifier}.fmu", partial(build_fmu, spec)) for spec in specs]
-    if args.native:  # not part of --all: it needs a C compiler
+    builders = [(kind.file_name, kind.build) for kind in kinds]
+    if args.native:  # every platform (or this machine's only), FMI 2.0 or 3.0
         from .native.build import FMU_NAMES, build_native
 
-        builders.append((FMU_NAMES[args.fmi_version],
-                         partial(build_native, fmi_version=args.fmi_version,
-                                 platforms="host" if args.host_only else "all",
-                                 announce=partial(print, file=sys.stderr))))
+        builders[-1] = (FMU_NAMES[args.fmi_version],
+                        partial(build_native, fmi_version=args.fmi_version,
+                                platforms="host" if args.host_only else "all",
+                                announce=partial(print, file=sys.stderr)))
     out = Path(args.output) if args.output else Path.cwd()
     if len(builders) > 1 and out.suffix == ".fmu":
         print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",

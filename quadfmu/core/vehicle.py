@@ -1,6 +1,6 @@
 """One closed-loop quadcopter: rotors, controllers, dynamics and integrator stepped together.
 
-This is what the FMU adapter wraps. Modes (interface.md): 0 = rotor speeds from the inputs,
+This is what the FMU adapter wraps. Modes (docs/fmu.md): 0 = rotor speeds from the inputs,
 1 = attitude PID, 2 = position hold, 3 = normalised motor commands from an external autopilot
 (motors.py). The controller samples once per internal step `h` and its rotor speeds are held
 over that step. Before `control_start_time` modes 1 and 2 run open loop. With a motor lag the
@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from . import dynamics_el, dynamics_quat
-from .aero import air_enabled, air_outputs  # air (issue 13)
+from .aero import air_enabled, air_outputs
 from .attitude_pid import attitude_control
 from .backend import SCALAR
 from .codes import Formulation, Integrator, Mode
@@ -33,7 +33,7 @@ from .motors import lagged_speeds, rotor_speed_for_command
 from .params import Params
 from .position_hold import position_setpoints
 from .rotors import clamp_rotor_speeds, rotor_hub_positions, rotor_wrench
-from .sensors import SensorConfig, SensorModel
+from .sensors import SENSOR_OUTPUTS, SensorConfig, SensorModel
 from .states import (
     BODY_RATES,
     EULER,
@@ -43,10 +43,11 @@ from .states import (
     el_to_quaternion_state,
     quaternion_to_el_state,
 )
-from .turbulence import Turbulence, turbulence_enabled  # air (issue 13)
+from .turbulence import Turbulence, turbulence_enabled
 
 MODES = tuple(Mode)
 OPEN_LOOP_MODES = (Mode.ROTOR_SPEEDS, Mode.MOTORS)  # the inputs command the rotors directly
+POSITION_MODE = Mode.POSITION  # looked up once: an Enum member's lookup costs more than the comparison
 # Beyond these the state is treated as diverged: no quadcopter gets there and survives.
 MAX_POSITION = 1e6
 MAX_SPEED = 1e4
@@ -61,7 +62,7 @@ NEAR_POLE = 0.1
 
 @dataclass
 class Inputs:
-    """The FMU's inputs (interface.md), grouped."""
+    """The FMU's inputs (docs/fmu.md), grouped."""
 
     mode: int = Mode.ATTITUDE
     omega: tuple = (0.0, 0.0, 0.0, 0.0)
@@ -70,10 +71,12 @@ class Inputs:
     position_ref: tuple = (0.0, 0.0, 0.0)
     efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
     motors: tuple = (0.0, 0.0, 0.0, 0.0)  # mode 3: normalised commands in [0, 1], clamped there
-    wind: tuple = (0.0, 0.0, 0.0)  # air (issue 13): the air's velocity, ENU (m/s)
+    wind: tuple = (0.0, 0.0, 0.0)  # air: the air's velocity, ENU (m/s)
 
     def validate(self) -> None:
         """Raise InputError naming the first bad input."""
+        if self._plainly_valid():
+            return
         if self.mode not in MODES:
             raise InputError("mode", self.mode, f"must be one of {MODES}")
         named = (
@@ -95,10 +98,33 @@ class Inputs:
                 raise InputError(f"efficiency{i + 1}", e, "must be >= 0")
         if self.thrust_ref < 0.0:
             raise InputError("thrust_ref", self.thrust_ref, "must be >= 0 (0 = hold the weight)")
-        # air (issue 13)
+        # air: drag, wind, turbulence, ground effect
         for name, v in zip(("wind_x", "wind_y", "wind_z"), self.wind):
             if not math.isfinite(v):
                 raise InputError(name, v)
+
+
+    def _plainly_valid(self) -> bool:
+        """validate()'s checks in one expression, for the inputs it accepts: False (a NaN fails
+        every comparison, a wrong shape or type lands here too) sends validate() through them one
+        by one, to name the bad input. Runs at every step of the vehicle."""
+        inf = math.inf
+        try:
+            w1, w2, w3, w4 = self.omega
+            e1, e2, e3, e4 = self.efficiency
+            m1, m2, m3, m4 = self.motors
+            phi, theta, psi = self.eta_ref
+            x, y, z = self.position_ref
+            wx, wy, wz = self.wind
+            return (self.mode in MODES and 0.0 <= w1 < inf and 0.0 <= w2 < inf and 0.0 <= w3 < inf and 0.0 <= w4 < inf
+                    and 0.0 <= e1 < inf and 0.0 <= e2 < inf and 0.0 <= e3 < inf and 0.0 <= e4 < inf
+                    and 0.0 <= self.thrust_ref < inf
+                    and -inf < m1 < inf and -inf < m2 < inf and -inf < m3 < inf and -inf < m4 < inf
+                    and -inf < phi < inf and -inf < theta < inf and -inf < psi < inf
+                    and -inf < x < inf and -inf < y < inf and -inf < z < inf
+                    and -inf < wx < inf and -inf < wy < inf and -inf < wz < inf)
+        except (TypeError, ValueError):
+            return False
 
 
 @dataclass
@@ -142,7 +168,7 @@ class Vehicle:
                 raise InputError(name + "0", value, "initial value must be finite")
         if not self.quaternion:
             check_euler_regular(initial[7])
-        self.turbulence = None  # air (issue 13)
+        self.turbulence = None
         self._setup_air()
         self.reset()
 
@@ -161,7 +187,7 @@ class Vehicle:
         self.landed = False
         self.held = None  # last controller command ((w1..w4), saturated), held between samples
         self._open_loop = None  # the open-loop command of the current advance() call
-        # air (issue 13)
+        # air: drag, wind, turbulence, ground effect
         self.wind = (0.0, 0.0, 0.0)  # air velocity of the last step: input wind plus gust
         self.gust = (0.0, 0.0, 0.0)  # the turbulence part of it
         if self.turbulence is not None:
@@ -179,7 +205,7 @@ class Vehicle:
             "wrench": list(self.wrench), "landed": self.landed,
             "held": None if self.held is None else [list(self.held[0]), self.held[1]],
             "sensors": self.sensors.snapshot(),
-            # air (issue 13)
+            # air: drag, wind, turbulence, ground effect
             "wind": list(self.wind), "gust": list(self.gust),
             "turbulence": None if self.turbulence is None else self.turbulence.snapshot(),
         }
@@ -198,7 +224,7 @@ class Vehicle:
         held = snap["held"]
         self.held = None if held is None else (tuple(held[0]), held[1])
         self.sensors.restore(snap["sensors"])
-        # air (issue 13)
+        # air: drag, wind, turbulence, ground effect
         self.wind = tuple(snap.get("wind", (0.0, 0.0, 0.0)))
         self.gust = tuple(snap.get("gust", (0.0, 0.0, 0.0)))
         if self.turbulence is not None and snap.get("turbulence") is not None:
@@ -217,14 +243,28 @@ class Vehicle:
             raise InputError("step size", duration, f"needs more than {MAX_SUBSTEPS} internal steps of "
                              f"h = {self.params.h:g} s; take smaller communication steps or a larger h")
         inputs.validate()
-        before = self.snapshot()
+        before = self._saved()
         try:
             self._advance(inputs, duration)
             self._check()
             self.sensors.sample(self.t, duration, self.state[POSITION], self.state[VELOCITY])
         except Exception:
-            self.restore(before)
+            self._roll_back(before)
             raise
+
+    def _saved(self) -> tuple:
+        """What advance() may change, for its rollback: the attributes by reference (every value
+        they hold is immutable), the sensors' and the gusts' state. Not snapshot(): that builds
+        JSON-able lists (and converts the GPS fix) at every call."""
+        gusts = None if self.turbulence is None else (self.turbulence.n, self.turbulence.z)
+        return dict(self.__dict__), self.sensors.saved(), gusts
+
+    def _roll_back(self, saved: tuple) -> None:
+        attributes, sensors, gusts = saved
+        self.__dict__.update(attributes)
+        self.sensors.roll_back(sensors)
+        if gusts is not None:
+            self.turbulence.n, self.turbulence.z = gusts
 
     def _advance(self, inputs: Inputs, duration: float) -> None:
         # Internal steps sit on the grid start_time + n h whatever the host's communication step,
@@ -236,11 +276,14 @@ class Vehicle:
         slack = 1e-9 * h
         saturated = False
         self._open_loop = None
-        lagged = self._lagged()
+        # Decided once per call, not per internal step (an Enum member's lookup alone costs more
+        # than a comparison). RK45 steps freely only open loop, without motor lag and without
+        # gusts (they need the grid).
+        self._lag = self._lagged()
+        self._air_input = self.turbulence is not None or self._air
+        free_rk45 = p.integrator == Integrator.RK45 and not self._lag and self.turbulence is None
         while end - self.t > slack:
-            open_loop = inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack
-            # air: gusts need the grid
-            if p.integrator == Integrator.RK45 and open_loop and not lagged and self.turbulence is None:
+            if free_rk45 and (inputs.mode in OPEN_LOOP_MODES or self.t < self.control_start_time - slack):
                 # Open loop, RK45 takes its own steps (<= h) up to the end or the controller's start.
                 target = end if inputs.mode in OPEN_LOOP_MODES else min(end, self.control_start_time)
                 saturated |= self._substep(inputs, target - self.t)
@@ -265,7 +308,7 @@ class Vehicle:
         self.params = params
         module = dynamics_quat if self.quaternion else dynamics_el
         self._rhs = module.make_rhs(params)
-        self._setup_air()  # air (issue 13)
+        self._setup_air()
 
     def _lagged(self) -> bool:
         return self.params.motor_tau_up > 0.0 or self.params.motor_tau_down > 0.0
@@ -302,12 +345,12 @@ class Vehicle:
             speeds, saturated = self.held
             command = (speeds, self._wrench(*speeds, inputs), saturated)
         speeds, wrench, saturated = command
-        if self._lagged():
+        if self._lag:
             speeds = lagged_speeds(self.omega_applied, speeds, h, p.motor_tau_up, p.motor_tau_down)
             wrench = self._wrench(*speeds, inputs)
         self.omega_applied = speeds
         self.wrench = wrench
-        if self.turbulence is not None or self._air:  # air (issue 13): the wind and the rotor speeds too
+        if self._air_input:  # drag, ground effect or gusts: the rhs takes the wind and the rotor speeds too
             self._air_velocity(inputs)
             wrench = self._rhs_input(wrench)
         s = self.state
@@ -338,7 +381,7 @@ class Vehicle:
             self._ground()
         return bool(saturated)
 
-    # --- air (issue 13) -----------------------------------------------------------------
+    # --- air: drag, wind, turbulence, ground effect -------------------------------------
     def _setup_air(self) -> None:
         p = self.params
         self._air = air_enabled(p)
@@ -371,7 +414,7 @@ class Vehicle:
         p = self.params
         s = self.euler_state()
         eta, eta_dot = s[EULER], s[EULER_RATES]
-        if inputs.mode == Mode.POSITION:
+        if inputs.mode == POSITION_MODE:
             phi_ref, theta_ref, thrust = position_setpoints(s[POSITION], s[VELOCITY], eta, inputs.position_ref, p)
             eta_ref = (phi_ref, theta_ref, inputs.eta_ref[2])
         else:
@@ -385,6 +428,8 @@ class Vehicle:
 
     def _check(self, s: tuple | None = None) -> None:
         s = self.state if s is None else s
+        if within_limits(s):  # the common case, at every internal step, in one expression
+            return
         if not all(math.isfinite(v) for v in s):
             raise DivergenceError(f"numerical divergence: state is not finite at t = {self.t:.6g}: {s}")
         if max(abs(v) for v in s[POSITION]) > MAX_POSITION or max(abs(v) for v in s[VELOCITY]) > MAX_SPEED:
@@ -400,41 +445,141 @@ class Vehicle:
         return quaternion_to_el_state(self.state) if self.quaternion else self.state
 
     def outputs(self) -> dict:
-        """All of interface.md's outputs for the current state."""
-        p = self.params
-        s = self.state
-        if self.quaternion:
-            x, y, z, vx, vy, vz, qw, qx, qy, qz, wp, wq, wr = s
-            ph, th, ps = euler_from_quaternion(qw, qx, qy, qz)
-            dph, dth, dps = euler_rates(ph, th, wp, wq, wr)
-            rot = rotation_from_quaternion(qw, qx, qy, qz)
-        else:
-            x, y, z, vx, vy, vz, ph, th, ps, dph, dth, dps = s
-            qw, qx, qy, qz = quaternion_from_euler(ph, th, ps)
-            wp, wq, wr = body_rates(ph, th, dph, dth, dps)
-            rot = rotation_matrix(ph, th, ps)
-        thrust, tx, ty, tz = self.wrench
-        out = {
-            "x": x, "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz,
-            "phi": ph, "theta": th, "psi": ps, "dphi": dph, "dtheta": dth, "dpsi": dps,
-            "p": wp, "q": wq, "r": wr, "qw": qw, "qx": qx, "qy": qy, "qz": qz,
-            "thrust": thrust, "tau_x": tx, "tau_y": ty, "tau_z": tz,
-            "energy": total_energy(p, (vx, vy, vz), (wp, wq, wr), z),
-            "saturated": self.saturated, "landed": self.landed,
-        }
-        for i, w in enumerate(self.omega_applied, start=1):
-            out[f"omega{i}_out"] = w
-        for i, hub in enumerate(rotor_hub_positions(x, y, z, rot, p.l, p.frame), start=1):
-            out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
-        out.update(self.sensors.readings(self.acceleration(), p.g, rot, (wp, wq, wr), self.sensor_config.home_alt + z))
-        out.update(air_outputs(p, z, (vx, vy, vz), rot, self.wind, self.gust, sum(self.omega_applied)))  # air
-        return out
+        """All of the FMU's outputs for the current state."""
+        return OutputView(self).all()
+
+    def output_view(self) -> OutputView:
+        """The outputs for the current state, each group computed when first read (OutputView)."""
+        return OutputView(self)
 
     def acceleration(self) -> tuple:
         """Inertial acceleration (ENU) under the current wrench; zero while resting on the ground."""
-        a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air (issue 13): drag is felt too
+        a = self._rhs(self.state, self._rhs_input(self.wrench))[VELOCITY]  # air: drag is felt too
         resting = self.landed & (a[2] <= 0.0)  # where, not if: traces into C (quadfmu.native)
         return tuple(SCALAR.where(resting, 0.0, ai) for ai in a)
+
+
+class OutputView:
+    """A vehicle's outputs at one instant, each group of them computed when one of its outputs is
+    first read: a host that reads six outputs after a step pays for their group only, not for the
+    accelerometer's right-hand side evaluation, the GPS fix's WGS-84 conversion, the hubs or the air.
+    Every output is the same function of the vehicle as in outputs(), which reads them all. The
+    vehicle must not change while the view is in use (make a new one after a step)."""
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
+        self.values: dict = {}
+        self._attitude: tuple | None = None
+        self._rotation: tuple | None = None
+
+    def __getitem__(self, name: str):
+        values = self.values
+        if name not in values:
+            values.update(_OUTPUT_GROUP[name](self))
+        return values[name]
+
+    def all(self) -> dict:
+        self.attitude()
+        self.rotation()  # in the order Vehicle.outputs always computed them (quad_native's C traces this)
+        for group in _OUTPUT_GROUPS:
+            self.values.update(group(self))
+        return self.values
+
+    def attitude(self) -> tuple:
+        """(Euler angles, their rates, body rates, quaternion) of the state."""
+        if self._attitude is None:
+            v = self.vehicle
+            if v.quaternion:
+                _, _, _, _, _, _, qw, qx, qy, qz, wp, wq, wr = v.state
+                ph, th, ps = euler_from_quaternion(qw, qx, qy, qz)
+                dph, dth, dps = euler_rates(ph, th, wp, wq, wr)
+            else:
+                _, _, _, _, _, _, ph, th, ps, dph, dth, dps = v.state
+                qw, qx, qy, qz = quaternion_from_euler(ph, th, ps)
+                wp, wq, wr = body_rates(ph, th, dph, dth, dps)
+            self._attitude = ((ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz))
+        return self._attitude
+
+    def rotation(self) -> tuple:
+        """The body -> inertial rotation matrix of the state (hubs, sensors, air; not the motion outputs)."""
+        if self._rotation is None:
+            v = self.vehicle
+            if v.quaternion:
+                self._rotation = rotation_from_quaternion(*v.state[6:10])
+            else:
+                self._rotation = rotation_matrix(*v.state[6:9])
+        return self._rotation
+
+
+def _motion_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    x, y, z, vx, vy, vz = v.state[0:6]
+    (ph, th, ps), (dph, dth, dps), (wp, wq, wr), (qw, qx, qy, qz) = view.attitude()
+    thrust, tx, ty, tz = v.wrench
+    w1, w2, w3, w4 = v.omega_applied
+    return {
+        "x": x, "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz,
+        "phi": ph, "theta": th, "psi": ps, "dphi": dph, "dtheta": dth, "dpsi": dps,
+        "p": wp, "q": wq, "r": wr, "qw": qw, "qx": qx, "qy": qy, "qz": qz,
+        "thrust": thrust, "tau_x": tx, "tau_y": ty, "tau_z": tz,
+        "energy": total_energy(v.params, (vx, vy, vz), (wp, wq, wr), z),
+        "saturated": v.saturated, "landed": v.landed,
+        "omega1_out": w1, "omega2_out": w2, "omega3_out": w3, "omega4_out": w4,
+    }
+
+
+def _hub_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    x, y, z = v.state[0:3]
+    out = {}
+    for i, hub in enumerate(rotor_hub_positions(x, y, z, view.rotation(), v.params.l, v.params.frame), start=1):
+        out[f"rotor{i}_x"], out[f"rotor{i}_y"], out[f"rotor{i}_z"] = hub
+    return out
+
+
+def _sensor_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    return v.sensors.readings(v.acceleration(), v.params.g, view.rotation(), view.attitude()[2],
+                              v.sensor_config.home_alt + v.state[2])
+
+
+def _gps_outputs(view: OutputView) -> dict:
+    return view.vehicle.sensors.gps_readings()
+
+
+def _air_outputs(view: OutputView) -> dict:
+    v = view.vehicle
+    s = v.state
+    return air_outputs(v.params, s[2], s[3:6], view.rotation(), v.wind, v.gust, sum(v.omega_applied))
+
+
+# In outputs()' order. Each group's names are listed once, here, for OutputView's lookup.
+_OUTPUT_GROUPS = (_motion_outputs, _hub_outputs, _sensor_outputs, _gps_outputs, _air_outputs)
+_GROUP_NAMES = {
+    _motion_outputs: ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "p", "q",
+                      "r", "qw", "qx", "qy", "qz", "thrust", "tau_x", "tau_y", "tau_z", "energy", "saturated",
+                      "landed", "omega1_out", "omega2_out", "omega3_out", "omega4_out"),
+    _hub_outputs: tuple(f"rotor{i}_{axis}" for i in range(1, 5) for axis in "xyz"),
+    _sensor_outputs: tuple(n for n in SENSOR_OUTPUTS if not n.startswith("gps_")),
+    _gps_outputs: tuple(n for n in SENSOR_OUTPUTS if n.startswith("gps_")),
+    _air_outputs: ("gust_x", "gust_y", "gust_z", "drag_x", "drag_y", "drag_z", "ground_effect_gain"),
+}
+_OUTPUT_GROUP = {name: group for group, names in _GROUP_NAMES.items() for name in names}
+
+
+def within_limits(s: tuple) -> bool:
+    """Whether a state passes Vehicle._check: every entry finite, position, velocity and angular
+    rates within MAX_POSITION, MAX_SPEED and MAX_RATE. Chained comparisons, unrolled for the 12
+    entries of the Euler-Lagrange layout and the 13 of the quaternion one: a NaN fails every one."""
+    p, v, r, inf = MAX_POSITION, MAX_SPEED, MAX_RATE, math.inf
+    if len(s) == 12:
+        x, y, z, vx, vy, vz, a1, a2, a3, w1, w2, w3 = s
+        a4 = 0.0
+    else:
+        x, y, z, vx, vy, vz, a1, a2, a3, a4, w1, w2, w3 = s
+    return (-p <= x <= p and -p <= y <= p and -p <= z <= p and -v <= vx <= v and -v <= vy <= v and -v <= vz <= v
+            and -r <= w1 <= r and -r <= w2 <= r and -r <= w3 <= r
+            and -inf < a1 < inf and -inf < a2 < inf and -inf < a3 < inf and -inf < a4 < inf)
 
 
 def total_energy(p: Params, velocity, rates, z) -> float:

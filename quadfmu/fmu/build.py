@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from . import exit_hook
+from . import deserialize_error, exit_hook
 from .variables import QUAD_VARIABLES, UNITS, Var
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # quadfmu/, installed or checked out
@@ -156,6 +156,7 @@ def build_tag(spec: FmuSpec) -> str:
     digest = hashlib.sha256()
     digest.update(pythonfmu_version().encode())
     digest.update(Path(exit_hook.__file__).read_bytes())
+    digest.update(Path(deserialize_error.__file__).read_bytes())
     digest.update(repr(spec.variables).encode())
     digest.update(repr(spec.default_experiment).encode())
     digest.update(spec.slave_source.read_bytes())
@@ -202,7 +203,7 @@ def build_fmu(spec: FmuSpec, dest: Path) -> Path:
                         continue
                     data = zin.read(item.filename)
                     if exit_hook.is_linux_library(item.filename):
-                        data = exit_hook.without_exit_hook(data)
+                        data = deserialize_error.with_deserialize_error(exit_hook.without_exit_hook(data))
                     zout.writestr(item.filename, data)
                 zout.writestr("modelDescription.xml", xml)
                 for f in sorted(docs.rglob("*")):
@@ -333,52 +334,8 @@ def _xml_value(value) -> str:
     return str(value)
 
 
-def fmu_version(path: Path) -> str:
-    """The `version` attribute of an FMU's modelDescription.xml (the builder writes its build tag there)."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            return ET.fromstring(z.read("modelDescription.xml")).get("version", "")
-    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
-        return ""
-
-
-def ensure_built(spec: FmuSpec, path: Path, announce: Callable[[str], None] | None = None) -> Path:
-    """`path`, built first when it is missing or was built from other sources."""
-    path = Path(path)
-    if not path.is_file():
-        reason = "missing"
-    elif fmu_version(path) != build_tag(spec):
-        reason = "the model's sources changed since it was built"
-    else:
-        return path
-    if announce is not None:
-        announce(f"building {path} ({reason})")
-    return build_fmu(spec, path)
-
-
 def build_quad(dest: Path | str = "quad.fmu") -> Path:
     """Build quad.fmu (default: in the current directory)."""
     return build_fmu(quad_spec(), Path(dest))
 
 
-# FMUs other packages define (mavbridge's mavlink_gateway.fmu): entry points in this group name
-# a function returning an FmuSpec. quadfmu builds them without importing those packages itself.
-SPEC_ENTRY_POINTS = "quadfmu.fmus"
-
-
-def fmu_specs() -> dict[str, Callable[[], FmuSpec]]:
-    """Every FMU this installation can build: model identifier -> spec factory."""
-    from importlib.metadata import entry_points
-
-    specs: dict[str, Callable[[], FmuSpec]] = {"quad": quad_spec}
-    for point in entry_points(group=SPEC_ENTRY_POINTS):
-        specs.setdefault(point.name, lambda point=point: point.load()())
-    return specs
-
-
-def spec_named(model_identifier: str) -> FmuSpec:
-    """The spec of an FMU by its model identifier (KeyError naming what is known)."""
-    specs = fmu_specs()
-    if model_identifier not in specs:
-        raise KeyError(f"no FMU named {model_identifier!r} is installed (known: {', '.join(sorted(specs))})")
-    return specs[model_identifier]()

@@ -1,4 +1,4 @@
-"""The quad.fmu slave: maps interface.md's variables to the physics core's Vehicle, nothing else."""
+"""The quad.fmu slave: maps the variable table (docs/fmu.md) to the physics core's Vehicle, nothing else."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from dataclasses import fields
 
 from ..core import InitialConditions, Inputs, Params, QuadError, Vehicle
 from ..core.sensors import SensorConfig
+from ..core.vehicle import OutputView
 from .adapter import TableSlave
 from .variables import INITIAL_NAMES, QUAD_VARIABLES
 
@@ -15,7 +16,7 @@ _NO_VALUE = {"Real": float("nan"), "Boolean": False, "Integer": 0}
 
 
 class QuadSlave(TableSlave):
-    """Quadcopter of Coleman (2022), corrected (physics.md), as an FMI 2.0 Co-Simulation slave."""
+    """Quadcopter of Coleman (2022), corrected (docs/model.md), as an FMI 2.0 Co-Simulation slave."""
 
     VARIABLES = QUAD_VARIABLES
     MODEL_NAME = "quad"
@@ -28,7 +29,7 @@ class QuadSlave(TableSlave):
         self.vehicle: Vehicle | None = None
         self.fault = ""  # why the instance cannot step; set at initialisation
         self.params_dirty = False
-        self.cache: dict | None = None
+        self.cache: OutputView | None = None  # the outputs of the current state, computed as read
         self.outputs_names = {v.name for v in QUAD_VARIABLES if v.causality == "output"}
 
     # --- variables ----------------------------------------------------------------------
@@ -40,7 +41,7 @@ class QuadSlave(TableSlave):
                 vehicle = self.vehicle or self._build_vehicle()
             except QuadError:  # no valid model (the reason is logged at initialisation): no values
                 return _NO_VALUE[self.table[name].type]
-            self.cache = vehicle.outputs()
+            self.cache = vehicle.output_view()
         return self.cache[name]
 
     def write(self, name, value):
@@ -71,7 +72,7 @@ class QuadSlave(TableSlave):
             position_ref=(g["x_ref"], g["y_ref"], g["z_ref"]),
             efficiency=(g["efficiency1"], g["efficiency2"], g["efficiency3"], g["efficiency4"]),
             motors=(g["motor1"], g["motor2"], g["motor3"], g["motor4"]),
-            wind=(g["wind_x"], g["wind_y"], g["wind_z"]),  # air (issue 13)
+            wind=(g["wind_x"], g["wind_y"], g["wind_z"]),
         )
 
     # --- lifecycle ----------------------------------------------------------------------

@@ -293,34 +293,26 @@ def write_prebuilt(folder: Path | str) -> str:
     return tag
 
 
-def can_build_native() -> bool:
-    """Whether build_native can make this machine's binary: a C compiler, zig's (the `native`
-    extra), or the installed package's prebuilt binary for these sources."""
+def native_unavailable() -> str:
+    """Why build_native cannot make this machine's binary here ("" if it can): it needs a C compiler,
+    zig's (the `native` extra), or the installed package's prebuilt binary for these sources."""
     try:
         compiler()
-        return True
-    except NativeBuildError:
-        pass
+        return ""
+    except NativeBuildError as error:
+        reason = str(error)
     host = host_platform(2)
-    return host is not None and (zig_available() or prebuilt_binary(native_tag(), host) is not None)
+    if host is None:
+        return "this machine is none of quad_native's platforms"
+    if zig_available() or prebuilt_binary(native_tag(), host) is not None:
+        return ""
+    return reason
 
 
 def native_tag() -> str:
     """The build tag the working tree's sources would give (to tell a stale FMU)."""
     with tempfile.TemporaryDirectory(prefix="quadfmu_native_") as tmp:
         return write_sources(Path(tmp))
-
-
-def ensure_native(path: Path | str, announce: Callable[[str], None] | None = None) -> Path:
-    """`path`, built first when it is missing or was built from other sources."""
-    from ..fmu.build import fmu_version
-
-    path = Path(path)
-    if path.is_file() and fmu_version(path) == native_tag():
-        return path
-    if announce is not None:
-        announce(f"building {path} ({'missing' if not path.is_file() else 'the sources changed since'})")
-    return build_native(path)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Hosts quad.fmu with fmpy's FMU2Slave: start values, inputs, parameter changes, steps, outputs.
+"""Hosts quad.fmu (or quad_native.fmu) with fmpy's FMU2Slave: start values, inputs, parameter changes, steps, outputs.
 
 A thin mavbridge layer over quadfmu.host (which owns the FMI logger and the instances' life):
 the FMU is extracted once; its instance starts with ground contact on (landed, rotors stopped)
@@ -22,25 +22,29 @@ from quadfmu.core.errors import QuadError
 from quadfmu.core.params import Params
 from quadfmu.host import error_reason, free_instance, instantiate, process_logger
 
-from .params import FmuParameter, ParamResult
-from .setpoints import FMU_INPUTS
+from .contract import FMU_INPUTS, FmuParameter, ParamResult
 
 _PARAMS_FIELDS = {f.name for f in fields(Params)}
-
 
 class StepFailed(RuntimeError):
     """doStep did not complete; the message is what the FMU logged."""
 
 
-# --- finding quad.fmu ------------------------------------------------------------------------
+# --- finding the FMU ---------------------------------------------------------------------------
 def default_fmu_path() -> Path:
-    """$QUADFMU_FMU if set, else quad.fmu from the user cache (quadfmu.fmu.cache), built on first use."""
+    """The FMU to fly when none is named, said in one log line: $QUADFMU_FMU if set, else
+    quad_native.fmu from the user cache where this machine can build it, else quad.fmu
+    (quadfmu.registry), built on first use."""
+    log = logging.getLogger("mavbridge")
     env = os.environ.get("QUADFMU_FMU")
     if env:
+        log.info("flying %s ($QUADFMU_FMU)", env)
         return Path(env)
-    from quadfmu.fmu.cache import cached_fmu
+    from quadfmu.registry import default_vehicle_fmu
 
-    return cached_fmu("quad", logging.getLogger("mavbridge").info)
+    path, which = default_vehicle_fmu(log.info)
+    log.info("%s", which)
+    return path
 
 
 class FmuHost:
