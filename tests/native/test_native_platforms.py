@@ -117,10 +117,12 @@ def exact_line(stdout: str) -> tuple[float, float]:
 
 
 def cross_host(zig_target: str, folder: Path, *extra: str) -> Path:
+    """The C host compiled for another platform. The first Windows program makes zig build its MinGW
+    start-up code once (cached after): minutes on a loaded machine, hence the generous limit."""
     exe = folder / f"c_host-{zig_target}"
     headers = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([*zig_cc(zig_target), "-O2", "-I", str(headers), "-o", str(exe), str(C_HOST), *extra],
-                   check=True, capture_output=True, timeout=300)
+                   check=True, capture_output=True, timeout=900)
     return exe
 
 
