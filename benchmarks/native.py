@@ -3,9 +3,10 @@ C host of docs/c_host/, on every platform this machine can run: x86-64 natively,
 and aarch64 under qemu-user. The last two are smoke figures (an emulator, a compatibility layer
 and its start-up), not speed claims for those platforms.
 
-Run: `python benchmarks/native.py` (builds the FMUs into a temporary folder; a few minutes the first
-time zig compiles its C libraries). Every figure printed is measured in this run, with the load
-average beside it: on a shared machine the wall times move with it, CPU times less.
+Run: `python benchmarks/native.py [--host-only]` (--host-only: x86-64 only). It builds the FMUs
+into a temporary folder: a few minutes the first time zig compiles its C libraries. Every figure
+printed is measured in this run, with the load average beside it: on a shared machine the wall
+times move with it, CPU times less.
 
 Case: the paper's step response in mode 1, RK4 h = 1 ms, 10 ms communication steps, six outputs
 read after every step (as a host does).
@@ -109,7 +110,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="quadfmu_bench_native_") as tmp:
         tmp = Path(tmp)
         quad = str(build_quad(tmp / "quad.fmu"))
-        platforms = "all" if zig_available() else "host"
+        platforms = "all" if zig_available() and "--host-only" not in sys.argv[1:] else "host"
         native = str(build_native(tmp / "quad_native.fmu", 2, platforms, announce=print))
         native3 = str(build_native(tmp / "quad_native_fmi3.fmu", 3, "host"))
         steps = int(round(STOP / INTERVAL))
