@@ -87,8 +87,7 @@ def compiler() -> str:
     for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if name and shutil.which(name):
             return name
-    raise NativeBuildError("no C compiler found (set CC, or install one: apt-get install gcc; "
-                           "or pip install 'quadfmu[native]' for zig's)")
+    raise NativeBuildError("no C compiler found (set CC, or install one: apt-get install gcc)")
 
 
 def compile_binary(sources: Path, target: Path) -> None:
@@ -116,7 +115,7 @@ _host_binaries: dict[str, bytes] = {}
 
 def platform_binary(platform: Platform, sources: Path, tag: str, target: Path, work: Path) -> None:
     """Write quad_native for `platform` to `target`: this machine's with its C compiler (without one:
-    the package's prebuilt binary for these sources, else zig's compiler); any other with zig cc."""
+    the package's prebuilt binary for these sources); any other with zig cc."""
     if platform not in (host_platform(2), host_platform(3)):
         cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
         return
@@ -124,12 +123,9 @@ def platform_binary(platform: Platform, sources: Path, tag: str, target: Path, w
         compiler()
     except NativeBuildError:
         prebuilt = prebuilt_binary(tag, platform)
-        if prebuilt is not None:
-            shutil.copyfile(prebuilt, target)
-        elif zig_available():
-            cross_compile(platform, CFLAGS, sources, C_FILES, target, work, tag)
-        else:
+        if prebuilt is None:
             raise
+        shutil.copyfile(prebuilt, target)
         return
     if tag not in _host_binaries:
         compile_binary(sources, target)
@@ -294,8 +290,8 @@ def write_prebuilt(folder: Path | str) -> str:
 
 
 def native_unavailable() -> str:
-    """Why build_native cannot make this machine's binary here ("" if it can): it needs a C compiler,
-    zig's (the `native` extra), or the installed package's prebuilt binary for these sources."""
+    """Why build_native cannot make this machine's binary here ("" if it can): it needs a C compiler
+    or the installed package's prebuilt binary for these sources."""
     try:
         compiler()
         return ""
@@ -304,7 +300,7 @@ def native_unavailable() -> str:
     host = host_platform(2)
     if host is None:
         return "this machine is none of quad_native's platforms"
-    if zig_available() or prebuilt_binary(native_tag(), host) is not None:
+    if prebuilt_binary(native_tag(), host) is not None:
         return ""
     return reason
 

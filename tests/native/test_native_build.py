@@ -4,7 +4,6 @@ own sources/ by fmpy's CMake path."""
 from __future__ import annotations
 
 import shutil
-import sys
 import zipfile
 from pathlib import Path
 
@@ -93,7 +92,6 @@ def test_cli_builds_it(tmp_path, capsys):
 def test_cli_names_a_missing_compiler(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("CC", "no-such-cc")
     monkeypatch.setenv("PATH", str(tmp_path))  # neither cc, gcc nor clang
-    monkeypatch.setitem(sys.modules, "ziglang", None)  # nor zig's (the `native` extra) to fall back on
     assert main(["build", "--native", "-o", str(tmp_path / "x.fmu")]) == 2
     assert "no C compiler" in capsys.readouterr().err
     assert not Path(tmp_path / "x.fmu").exists()
