@@ -139,9 +139,13 @@ def main() -> int:
         rows = [("quad_native.fmu, linux64 (x86-64)", native_x86)]
         lib = libpython()
         if lib:
-            rows.append(("quad.fmu, linux64 (libpython preloaded)",
-                         timed_host([str(exe), *host_command(quad, tmp, steps)],
-                                    {"PATH": "/usr/bin:/bin", "LD_PRELOAD": lib})))
+            try:
+                rows.append(("quad.fmu, linux64 (libpython preloaded)",
+                             timed_host([str(exe), *host_command(quad, tmp, steps)],
+                                        {"PATH": "/usr/bin:/bin", "LD_PRELOAD": lib})))
+            except subprocess.CalledProcessError as failed:  # printed, not fatal: the native rows still count
+                print(f"   quad.fmu in the C host failed (exit {failed.returncode}): "
+                      f"{(failed.stderr or '').strip().splitlines()[-1:] or ['no message']}")
         if platforms == "all" and (program := wine()):
             exe_win = tmp / "c_host.exe"
             subprocess.run([*zig_cc("x86_64-windows-gnu"), "-O2", "-I", str(HEADERS), "-o", str(exe_win),
