@@ -28,6 +28,7 @@ BENCHMARKS = {
     "bridge": "mavbridge: real-time factor, step jitter, CPU share, top speed",
     "air": "the air options: cost per step of drag, wind, turbulence, ground effect",
     "autopilots": "plant mode: PX4 and ArduCopter SITL on quad.fmu, speed and the plant's CPU share",
+    "campaign": "campaigns: PX4 and ArduCopter missions per wall second, 1 vs 2 at a time, against by hand",
     "native": "quad_native vs quad.fmu in fmpy and the C host: x86-64, win64 under Wine, aarch64 under qemu",
 }
 RESULTS = HERE / "results.md"

@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmuhost import FMI_ERROR, MESSAGES, Quad, shipped_pythonfmu_binary
-from test_fmi_semantics import errors_since
 
 from quadfmu.fmu import deserialize_error, exit_hook
 
@@ -38,7 +37,7 @@ def _refused(quad: Quad, data: bytes, reason: str) -> None:
     with pytest.raises(FMICallException) as failure:
         quad.slave.deSerializeFMUstate(data)
     assert failure.value.status == FMI_ERROR
-    errors = errors_since(mark, quad)
+    errors = quad.errors_since(mark)
     assert errors and "fmi2DeSerializeFMUstate refused" in errors[-1] and reason in errors[-1], errors
 
 
