@@ -10,7 +10,6 @@ build.py    writes the sources, compiles them, and packs quad_native.fmu (FMI 2.
             quad_native_fmi3.fmu (FMI 3.0)
 platforms.py  the platforms an FMU carries; cross-compiling with zig cc; universal Mach-O
 c/          the hand-written C: the stepping loop (vehicle.c) and the co-simulation rules
-            (cosim.c) that every FMI glue calls, the FMI 2.0 API (fmi2_quad.c), the FMI 3.0 layer over it (fmi3_quad.c),
-            CPython's random
-            generator and pymap3d's geodetic conversion
+            (cosim.c) that every FMI glue calls, the FMI 2.0 API (fmi2_quad.c), the FMI 3.0 layer
+            over it (fmi3_quad.c), CPython's random generator and pymap3d's geodetic conversion
 """
