@@ -30,6 +30,7 @@ BENCHMARKS = {
     "autopilots": "plant mode: PX4 and ArduCopter SITL on quad.fmu, speed and the plant's CPU share",
     "view": "the 3D view: PX4 and ArduCopter SITL at speed 0 with the page open in headless Chromium vs without --view",
     "campaign": "campaigns: PX4 and ArduCopter missions per wall second, 1 vs 2 at a time, against by hand",
+    "native": "quad_native vs quad.fmu in fmpy and the C host: x86-64, win64 under Wine, aarch64 under qemu",
 }
 RESULTS = HERE / "results.md"
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 from pathlib import Path
 
 
@@ -25,15 +26,27 @@ def _build(args: argparse.Namespace) -> int:
     except KeyError as error:  # mavlink_gateway.fmu is defined by mavbridge: not installed here
         print(f"quadfmu build: {error.args[0]}", file=sys.stderr)
         return 2
-    out = Path(args.output) if args.output else Path.cwd()
-    if len(kinds) > 1 and out.suffix == ".fmu":
-        print(f"quadfmu build: --output {out} names one file; this writes {len(kinds)} FMUs, give a folder",
+    if args.fmi_version != 2 and not args.native:
+        print(f"quadfmu build: --fmi-version {args.fmi_version}: only quad_native (--native) is built for FMI 3.0",
               file=sys.stderr)
         return 2
-    for kind in kinds:
-        target = out / kind.file_name if out.is_dir() or out.suffix != ".fmu" else out
+    builders = [(kind.file_name, kind.build) for kind in kinds]
+    if args.native:  # every platform (or this machine's only), FMI 2.0 or 3.0
+        from .native.build import FMU_NAMES, build_native
+
+        builders[-1] = (FMU_NAMES[args.fmi_version],
+                        partial(build_native, fmi_version=args.fmi_version,
+                                platforms="host" if args.host_only else "all",
+                                announce=partial(print, file=sys.stderr)))
+    out = Path(args.output) if args.output else Path.cwd()
+    if len(builders) > 1 and out.suffix == ".fmu":
+        print(f"quadfmu build: --output {out} names one file; this writes {len(builders)} FMUs, give a folder",
+              file=sys.stderr)
+        return 2
+    for name, build in builders:
+        target = out / name if out.is_dir() or out.suffix != ".fmu" else out
         try:
-            print(f"wrote {kind.build(target)}")
+            print(f"wrote {build(target)}")
         except OSError as error:  # an unwritable or impossible --output
             print(f"quadfmu build: cannot write {target}: {error}", file=sys.stderr)
             return 2
@@ -73,6 +86,11 @@ def make_parser() -> argparse.ArgumentParser:
                        help="build quad_native.fmu, the model compiled to C (needs a C compiler)")
     build.add_argument("--all", action="store_true", help="build quad.fmu and mavlink_gateway.fmu (add --native for "
                                                           "all three)")
+    build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                       help="with --native: 3 writes quad_native_fmi3.fmu, the FMI 3.0 build (default 2)")
+    build.add_argument("--host-only", action="store_true",
+                       help="with --native: this machine's binary only (default: every platform zig can "
+                            "cross-compile for; see docs/native.md)")
     build.set_defaults(func=_build)
     cosim = sub.add_parser("cosim", help="run an SSP system of FMUs on libcosim")
     cosim.add_argument("system", help="a .ssd file, a folder with SystemStructure.ssd, or a shipped system's name "

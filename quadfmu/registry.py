@@ -45,13 +45,9 @@ def _from_spec(spec: Callable[[], FmuSpec], model: str) -> FmuKind:
 
 
 def _native_unavailable() -> str:
-    from .native.build import NativeBuildError, compiler
+    from .native.build import native_unavailable
 
-    try:
-        compiler()
-    except NativeBuildError as error:
-        return str(error)
-    return ""
+    return native_unavailable()
 
 
 def _native() -> FmuKind:
