@@ -32,7 +32,7 @@ from xml.etree import ElementTree as ET
 
 from ..fmu.build import model_description, quad_spec
 from .model import generate
-from .platforms import Platform, cross_compile, host_platform, platforms_of, zig_available
+from .platforms import NativeBuildError, Platform, cross_compile, host_platform, platforms_of, zig_available
 
 MODEL_IDENTIFIER = "quad_native"
 HAND_WRITTEN = Path(__file__).resolve().parent / "c"
@@ -46,10 +46,6 @@ C_FILES = ("quad_model.c", "pyrandom.c", "geodetic.c", "vehicle.c", "cosim.c", "
 # value; sqrt becomes the instruction), it only drops errno bookkeeping.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-fno-math-errno", "-Wall", "-Wextra")
 FMU_NAMES = {2: f"{MODEL_IDENTIFIER}.fmu", 3: f"{MODEL_IDENTIFIER}_fmi3.fmu"}
-
-
-class NativeBuildError(RuntimeError):
-    """No C compiler, or the sources did not compile; the message says which and how to fix it."""
 
 
 def _fmi_headers_dir() -> Path:

@@ -19,6 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+class NativeBuildError(RuntimeError):
+    """No C compiler, or the sources did not compile; the message says which and how to fix it."""
+
+
 @dataclass(frozen=True)
 class Platform:
     """One binaries/ folder of the FMU: its name in FMI 2.0 and in FMI 3.0, zig's target(s)."""
@@ -101,8 +105,6 @@ def cross_compile(platform: Platform, flags: tuple[str, ...], sources: Path, c_f
         env.setdefault("ZIG_GLOBAL_CACHE_DIR", str(_zig_cache()))
         result = subprocess.run(command, capture_output=True, text=True, env=env)
         if result.returncode != 0:
-            from .build import NativeBuildError
-
             raise NativeBuildError(f"cross-compiling quad_native for {zig_target} failed "
                                    f"({' '.join(command)}):\n{result.stderr}")
         _images[tag, zig_target] = out.read_bytes()
