@@ -4,6 +4,7 @@ and which FMU a flight host flies by default: quad_native.fmu where a C compiler
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -18,12 +19,16 @@ from quadfmu.registry import QUAD, QUAD_NATIVE, cached_fmu, can_provide, default
 
 
 @pytest.fixture
-def no_compiler(monkeypatch, tmp_path):
-    """A PATH without any C compiler and no $CC: what a machine without one looks like to the builder."""
+def no_compiler(monkeypatch, tmp_path, quad_fmu):
+    """A PATH without any C compiler and no $CC, and a user cache holding quad.fmu alone: what a
+    machine without a compiler looks like to the builder (whatever this session's cache holds)."""
     empty = tmp_path / "bin"
     empty.mkdir()
     monkeypatch.setenv("PATH", str(empty))
     monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("QUADFMU_CACHE", str(tmp_path / "cache"))
+    cached_path(QUAD, fmu_kind(QUAD).tag()).parent.mkdir()
+    shutil.copyfile(quad_fmu, cached_path(QUAD, fmu_kind(QUAD).tag()))
     return {**os.environ}
 
 
@@ -36,8 +41,6 @@ def test_the_registry_knows_the_three_fmus():
 
 
 def test_without_a_compiler_native_is_refused_with_the_reason_and_quad_is_flown(no_compiler, quad_fmu):
-    if cached_path(QUAD_NATIVE, fmu_kind(QUAD_NATIVE).tag()).is_file():
-        pytest.skip("this session's cache already holds quad_native.fmu")
     assert "no C compiler" in can_provide(QUAD_NATIVE)
     with pytest.raises(RuntimeError, match="quad_native.fmu cannot be built here: no C compiler"):
         cached_fmu(QUAD_NATIVE)
@@ -47,8 +50,6 @@ def test_without_a_compiler_native_is_refused_with_the_reason_and_quad_is_flown(
 
 
 def test_quadfmu_run_native_without_a_compiler_is_bad_input(no_compiler, capsys):
-    if cached_path(QUAD_NATIVE, fmu_kind(QUAD_NATIVE).tag()).is_file():
-        pytest.skip("this session's cache already holds quad_native.fmu")
     assert main(["run", "hover", "--native"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--native" in err and "no C compiler" in err, err
@@ -68,8 +69,6 @@ def _mavbridge(env: dict, cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_mavbridge_flies_quad_fmu_where_no_compiler_is_and_says_so(no_compiler, quad_fmu, tmp_path):
-    if cached_path(QUAD_NATIVE, fmu_kind(QUAD_NATIVE).tag()).is_file():
-        pytest.skip("this session's cache already holds quad_native.fmu")
     r = _mavbridge(no_compiler, tmp_path)
     assert r.returncode == 0, r.stderr
     (said,) = [line for line in r.stderr.splitlines() if "flying" in line]
