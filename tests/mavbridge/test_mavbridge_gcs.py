@@ -174,6 +174,12 @@ def test_flight_arm_takeoff_roll_right_and_land(vehicle):
     assert len(hold) > 50 and all(abs(m.z + 5.0) < 0.3 for m in hold)
     gcs.wait("HEARTBEAT", lambda m: m.custom_mode == modes.POSITION.custom_mode, timeout=3)
 
+    # A loaded machine may starve this client for a tenth of a second (0.4 s simulated at speed 4):
+    # the offboard loss time is raised so the attitude phase measures the controller, not the scheduler.
+    since = time.monotonic()
+    gcs.mav.param_set_send(1, 1, b"COM_OF_LOSS_T", 2.0, M.MAV_PARAM_TYPE_REAL32)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "COM_OF_LOSS_T", since=since).param_value == 2.0
+
     # OFFBOARD attitude: +10 deg roll (FRD), heading north, weight held (ignore throttle)
     q = list(quaternion_from_euler(math.radians(10), 0.0, 0.0))
 
@@ -187,9 +193,12 @@ def test_flight_arm_takeoff_roll_right_and_land(vehicle):
     t0 = sim_time(gcs)
     v0 = gcs.latest("LOCAL_POSITION_NED")
     start = time.monotonic()
-    while sim_time(gcs) < t0 + 4.2 and time.monotonic() - start < 5:
+    while sim_time(gcs) < t0 + 4.2 and time.monotonic() - start < 20:
         setpoint()
         gcs.spin(0.025)
+    assert sim_time(gcs) >= t0 + 4.2, "the bridge fell behind"
+    offboard = [m.custom_mode for t, m in gcs.log if t >= start and m.get_type() == "HEARTBEAT"]
+    assert set(offboard) == {modes.OFFBOARD.custom_mode}, offboard
     att = [m for _, m in gcs.log if m.get_type() == "ATTITUDE" and t0 + 3.0 <= m.time_boot_ms / 1000 <= t0 + 4.0]
     assert len(att) > 40
     rolls = [math.degrees(m.roll) for m in att]

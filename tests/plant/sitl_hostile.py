@@ -20,6 +20,7 @@ import traceback
 
 from sitl_flight import PX4_DIR, Flight, Gcs, _arm, isolate, start_px4
 
+from mavbridge.plant.px4 import PROBATION
 from mavbridge.wire.codec import Encoder
 from mavbridge.wire.dialect import mavlink as M
 
@@ -42,6 +43,10 @@ def hostile_flight(args) -> dict:
         _arm(f, g, 60)
         g.command(M.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)
         f.wait("airborne", lambda: f.north_east_up()[2] > 2.3, 30)
+        # Free-running, PX4 can be airborne before the last silent clients' probation (wall time) is
+        # over: wait for it, so the count says whether they were closed, not how fast this machine is.
+        f.wait("silent clients closed", lambda: f.vehicle.link.refused >= len(clients), 1e9,
+               wall_timeout=PROBATION + 10)
         result.update(ok=True, airborne_at=f.t, refused=f.vehicle.link.refused)
     except Exception as error:  # noqa: BLE001 - reported with the logs
         result.update(ok=False, error=f"{type(error).__name__}: {error}", trace=traceback.format_exc(),
