@@ -26,8 +26,9 @@ The floor: the same tumble as the plainest pure-Python program would step it (fl
 quaternion Newton-Euler right-hand side, classic RK4 at h = 1 ms, no controller, no checks, no
 outputs), timed in this run. quad.fmu's figures are also printed as multiples of the floor's
 real-time factor, so a change in the model's cost shows whatever the machine's load: RK4 at 1 s
-communication steps (the model's own cost, fmpy's per-call cost spread thin) and RK45's fastest
-setting in the FMU2Slave loop.
+communication steps (the model's own cost, fmpy's per-call cost spread thin) on the floor's own
+motion, the open-loop tumble, in both formulations (like for like), and on the step response,
+whose attitude PID the floor does not have; and RK45's fastest setting in the FMU2Slave loop.
 """
 
 from __future__ import annotations
@@ -206,8 +207,9 @@ def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float])
         print(f"   quad.fmu at {interval:g} s steps / the floor: {rtf['quad.fmu', interval] / floor_wall:.2f} "
               f"[{cpu_rtf['quad.fmu', interval] / floor_cpu:.2f}]")
     at_1s, at_1s_cpu = rtf["quad.fmu", 1.0] / floor_wall, cpu_rtf["quad.fmu", 1.0] / floor_cpu
-    print(f"   target quad.fmu RK4 >= {TARGET_RK4_FLOOR:g}x the floor at 1 s steps (CPU time, which other work on the "
-          f"machine moves less): {verdict(at_1s_cpu >= TARGET_RK4_FLOOR)} (measured {at_1s:.2f} [{at_1s_cpu:.2f}])")
+    print(f"   the step response at 1 s steps / the floor (CPU time, which other work on the machine moves less): "
+          f"{at_1s:.2f} [{at_1s_cpu:.2f}]")
+    like_the_floor(fmu, floor)
     ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
     native_10ms = rtf["quad_native.fmu", 0.01]
     print(f"   target quad_native >= {TARGET_NATIVE_FMPY:g}x real time in fmpy at 10 ms steps: "
@@ -230,6 +232,29 @@ def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float])
     print(f"   where the time goes (CPU time): one internal step of 1 ms (controller sample + RK4 step + checks, "
           f"outputs once per 10 ms) {cpu / (simulated / 1e-3) * 1e6:.3f} us in C; fmpy's doStep + getReal through "
           f"ctypes add {fmpy_call * 1e6:.1f} us per communication step")
+
+
+def like_the_floor(fmu: str, floor: tuple[float, float]) -> None:
+    """quad.fmu on the floor's own motion (the open-loop tumble: no controller), RK4 at 1 s
+    communication steps, in both formulations; and what the controller adds per internal step."""
+    floor_cpu_us = STOP / floor[1] / (STOP / 1e-3) * 1e6
+    print(f"   like for like, the floor's tumble (mode 0, no controller), RK4 h = 1 ms, 1 s steps; the floor takes "
+          f"{floor_cpu_us:.2f} us of CPU per step:")
+    ratios = {}
+    for name, formulation in (("Euler-Lagrange", 1), ("quaternion", 2)):
+        runs = [step_loop(fmu, {**tumble_start(), "formulation": formulation}, 1.0) for _ in range(5)]
+        cpu = min(r[1] for r in runs)
+        ratios[name] = STOP / cpu / floor[1]
+        print(f"     quad.fmu, {name:14s}: {cpu / (STOP / 1e-3) * 1e6:.2f} us per step = {ratios[name]:.2f}x the floor "
+              f"(CPU time)")
+    loop = [step_loop(fmu, PAPER, 1.0) for _ in range(5)]
+    per_step = min(r[1] for r in loop) / (STOP / 1e-3) * 1e6
+    print(f"     quad.fmu, the step response (mode 1, Euler-Lagrange: the attitude PID samples at every 1 ms step): "
+          f"{per_step:.2f} us per step, the controller being the difference from the tumble's")
+    el = ratios["Euler-Lagrange"]
+    print(f"   target quad.fmu RK4 >= {TARGET_RK4_FLOOR:g}x the floor on the floor's own motion (Euler-Lagrange, the "
+          f"default): {verdict(el >= TARGET_RK4_FLOOR)} (measured {el:.2f}; the floor has no controller, so the step "
+          f"response's ratio above is not like for like)")
 
 
 def rk45_grid(name: str, fmu: str, start: dict, reference: dict, floor: tuple[float, float]) -> None:

@@ -34,12 +34,14 @@ GOAL = 0.05
 
 
 def watch(url: str, stop: threading.Event, seen: dict, nice: int) -> None:
-    """Keep the page open until `stop`; count what it received and drew."""
+    """Keep the page open until `stop`; sample what it has received and drawn, twice a second,
+    as (monotonic time, messages, frames) in seen["samples"]."""
     from browser import Page, launch
     from playwright.sync_api import sync_playwright
 
     if nice:
         os.nice(nice)  # this thread only (Linux); the browser it starts inherits it
+    seen["samples"] = []
     try:
         with sync_playwright() as playwright:
             browser = launch(playwright)
@@ -49,15 +51,35 @@ def watch(url: str, stop: threading.Event, seen: dict, nice: int) -> None:
                     page = Page(browser, url, timeout=30)
                     break
                 except Exception:  # not listening yet (Playwright raises its own Error)
-                    if time.monotonic() > deadline:
+                    if time.monotonic() > deadline or stop.is_set():
                         raise
                     time.sleep(0.5)
-            while not stop.wait(1.0):
-                seen.update(page.hook("({messages: q.messages, frames: q.frames})"))
+            while not stop.wait(0.5):
+                counts = page.hook("[q.messages, q.frames]")
+                seen["samples"].append((time.monotonic(), *counts))
             seen["errors"] = page.errors
             browser.close()
     except Exception as error:  # noqa: BLE001 - reported with the figures
         seen["error"] = f"{type(error).__name__}: {error}"
+
+
+def page_open(seen: dict, stop: threading.Event, timeout: float = 180.0) -> None:
+    """Until the page has received messages from the flight (its server is up, the page loaded)."""
+    deadline = time.monotonic() + timeout
+    while not (seen.get("samples") and seen["samples"][-1][1] > 0):
+        if seen.get("error") or time.monotonic() > deadline:
+            stop.set()
+            raise RuntimeError(f"the page did not open: {seen.get('error') or f'not within {timeout:g} s'}")
+        time.sleep(0.2)
+
+
+def during(samples: list, window: tuple[float, float]) -> dict:
+    """What the page received and drew within the measured window (the samples inside it)."""
+    inside = [s for s in samples if window[0] <= s[0] <= window[1]]
+    if len(inside) < 2:
+        return {"messages": 0, "frames": 0, "fps": 0.0}
+    (t0, m0, f0), (t1, m1, f1) = inside[0], inside[-1]
+    return {"messages": m1 - m0, "frames": f1 - f0, "fps": (f1 - f0) / (t1 - t0)}
 
 
 def inside(args) -> dict:
@@ -73,13 +95,18 @@ def inside(args) -> dict:
         thread = threading.Thread(target=watch, args=(f"http://127.0.0.1:{VIEW_PORT}/", stop, seen, args.browser_nice),
                                   daemon=True)
         thread.start()
+        args.before_measuring = lambda: page_open(seen, stop)  # the hover is timed with the page open
     elif not args.view:
         args.plant_arg = []
     result = hover_process(args)
     stop.set()
     if thread is not None:
         thread.join(timeout=30)
-    result["browser"] = seen
+    if result.get("ok") and thread is not None:
+        result["browser"] = {**during(seen.get("samples", []), result["window"]), "errors": seen.get("errors"),
+                             "error": seen.get("error")}
+    else:
+        result["browser"] = {"error": seen.get("error")}
     return result
 
 
@@ -110,12 +137,12 @@ def flight(fmu: Path, autopilot: str, view: bool, hover: float, nice: int, brows
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--fmu", type=Path, help="quad.fmu (default: built from this tree)")
-    p.add_argument("--hover", type=float, default=30.0, help="s of hover at --speed 0 (simulation time)")
+    p.add_argument("--hover", type=float, default=120.0, help="s of hover at --speed 0 (simulation time)")
     p.add_argument("--browser-nice", type=int, default=0, help="nice value for Chromium (0: as any program)")
     p.add_argument("--no-browser", action="store_true",
                    help="--view with no page open: the server and its taps alone, without a browser's CPU")
     p.add_argument("--autopilots", default="px4,ardupilot", help="which autopilots (comma-separated)")
-    p.add_argument("--repeat", type=int, default=1, help="pairs of flights per autopilot, alternating the order")
+    p.add_argument("--repeat", type=int, default=2, help="pairs of flights per autopilot, alternating the order")
     p.add_argument("--json", type=Path, help="also write the figures here")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--autopilot", default="px4", help=argparse.SUPPRESS)
@@ -149,14 +176,14 @@ def main() -> int:
     print(f"the machine is shared (2 cores, several people's work): load average 1 min now {os.getloadavg()[0]:.1f}; "
           "above 2, other work competes for the cores and the figures scatter")
     print(f"{'autopilot':<10} {'without --view':>15} {'with the page open':>19} {'ratio':>7} {'goal':>6} "
-          f"{'load (min..max)':>18} {'page: messages, frames':>23}")
+          f"{'load (min..max)':>18} {'page while timed: messages, frames/s':>37}")
     for name, pairs in figures.items():
         for f in pairs:
             plain, view = f["plain"], f["view"]
             loads = sorted(x for side in (plain, view) for x in (side["load_before"], side["load_after"]))
             print(f"{name:<10} {plain['real_time_factor']:>14.2f}x {view['real_time_factor']:>18.2f}x "
                   f"{f['ratio']:>7.3f} {1 - GOAL:>5.2f}+ {loads[0]:>8.1f}..{loads[-1]:<8.1f} "
-                  f"{view['browser'].get('messages', 0):>12}, {view['browser'].get('frames', 0)}")
+                  f"{view['browser'].get('messages', 0):>26}, {view['browser'].get('fps', 0.0):.1f}")
         ratios = sorted(f["ratio"] for f in pairs)
         print(f"{name}: median ratio {ratios[len(ratios) // 2]:.3f} over {len(ratios)} pair(s)")
     print("no page open: --view's server and taps alone" if args.no_browser else

@@ -666,6 +666,9 @@ def hover_process(args) -> dict:
             return g.latest["GLOBAL_POSITION_INT"].time_boot_ms / 1000.0
 
         time.sleep(1.0)  # past the climb
+        before_measuring = getattr(args, "before_measuring", None)
+        if before_measuring is not None:  # e.g. until a browser watching the flight has its page open
+            before_measuring()
         t0, wall0, cpu0 = clock(), time.monotonic(), _cpu_seconds(plant.pid)
         errors = [0.0]
 
@@ -676,7 +679,7 @@ def hover_process(args) -> dict:
         _until("hovered", hovered, 600, procs)
         worst = max(errors)
         wall = time.monotonic() - wall0
-        result.update(sim=clock() - t0, wall=wall, real_time_factor=(clock() - t0) / wall,
+        result.update(sim=clock() - t0, wall=wall, window=(wall0, wall0 + wall), real_time_factor=(clock() - t0) / wall,
                       plant_cpu_share=(_cpu_seconds(plant.pid) - cpu0) / wall, hover_error=worst, ok=True)
     except Exception as error:  # noqa: BLE001 - reported with the logs
         logs = "\n".join(p.read_text(errors="replace")[-2000:] for p in sorted(tmp.rglob("*.log")))
