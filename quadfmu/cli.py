@@ -8,6 +8,7 @@ did not pass, 2 bad input (a scenario, FMU file, name, number or path; one line 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from functools import partial
 from pathlib import Path
@@ -122,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"quadfmu {args.command}: interrupted", file=sys.stderr)
         return INTERRUPTED
+    except BrokenPipeError:  # `quadfmu list | head -3`: the reader took what it wanted; nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nor at exit, flushing what is left
+        return 0
     except Exception as error:  # noqa: BLE001 - never a traceback: one line, a distinct exit code
         print(f"quadfmu {args.command}: internal error: {type(error).__name__}: {error}", file=sys.stderr)
         return INTERNAL_ERROR

@@ -91,6 +91,8 @@ def guarded(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Nam
 
         try:
             return func(args)
+        except BrokenPipeError:  # the reader of our output is gone (`quadfmu list | head`): quadfmu.cli ends quietly
+            raise
         except (UsageError, ScenarioError, DesignError, OSError, ValueError) as error:  # OSError: also ConnectionError
             print(f"quadfmu {args.command}: error: {error}", file=sys.stderr)
             return USAGE_ERROR

@@ -117,3 +117,15 @@ def test_ctrl_c_during_run_ends_cleanly_and_writes_what_was_computed(tmp_path, q
     assert "interrupted at t =" in stderr
     rows = out.read_text().splitlines()
     assert 2 < len(rows) < 60_000  # a header and what was computed, not the whole 600 s
+
+
+@pytest.mark.slow
+def test_a_reader_that_stops_early_ends_the_list_quietly():
+    """`quadfmu list | head -3`: three lines, and quadfmu exits 0 with nothing on stderr (no
+    BrokenPipeError), as a pipeline under `set -o pipefail` needs. `| true` reads nothing and is
+    gone before quadfmu writes: that pipe surely breaks."""
+    env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+    for reader, lines in (("head -3", 3), ("true", 0)):
+        done = subprocess.run(["bash", "-c", f"set -o pipefail; quadfmu list | {reader}"], capture_output=True,
+                              text=True, env=env, timeout=60)
+        assert (done.returncode, done.stderr, len(done.stdout.splitlines())) == (0, "", lines), reader
