@@ -29,7 +29,7 @@ from .autopilot.core import Autopilot, AutopilotConfig
 from .autopilot.station import RECEIVE_BUDGET, Station
 from .clock import Pacer
 from .geo import PX4_SITL_HOME, Home
-from .hosting import FmuHost, StepFailed, default_fmu_path
+from .hosting import FmuHost, StepFailed, default_fmu_path, fmu_label
 from .tap import Tap
 from .wire.codec import RxCounters
 from .wire.dialect import mavlink as M
@@ -200,7 +200,8 @@ class Bridge:
         return self.vehicles[0].host.time if self.vehicles else 0.0
 
     def describe(self) -> list[str]:
-        lines = [f"quad.fmu: {self.fmu_path}; step {self.options.step:g} s, speed {self.options.speed:g}"]
+        lines = [f"{fmu_label(self.fmu_path, self._unzip)}; step {self.options.step:g} s, "
+                 f"speed {self.options.speed:g}"]
         for v in self.vehicles:
             links = ", ".join(f"{lk.name} (local {lk.local[0]}:{lk.local[1]})" if hasattr(lk, "local") else lk.name
                               for lk in v.links)

@@ -31,6 +31,12 @@ class StepFailed(RuntimeError):
 
 
 # --- finding the FMU ---------------------------------------------------------------------------
+def fmu_label(fmu_path: Path | str, unzip_dir: str) -> str:
+    """`MODEL.fmu: PATH` for a log line: the FMU named by its model identifier (quad, quad_native),
+    as a cached file's own name carries a build tag."""
+    return f"{read_model_description(unzip_dir).coSimulation.modelIdentifier}.fmu: {fmu_path}"
+
+
 def default_fmu_path() -> Path:
     """The FMU to fly when none is named, said in one log line: $QUADFMU_FMU if set, else
     quad_native.fmu from the user cache where this machine can build it, else quad.fmu

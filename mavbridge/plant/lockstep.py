@@ -115,7 +115,10 @@ class Plant:
         self._paused.clear()
 
     def describe(self) -> list[str]:
-        return [f"quad.fmu: {self.fmu_path}; speed {self.options.speed:g}"] + [v.describe() for v in self.vehicles]
+        from ..hosting import fmu_label
+
+        return [f"{fmu_label(self.fmu_path, self._unzip)}; speed {self.options.speed:g}",
+                *(v.describe() for v in self.vehicles)]
 
     def cpu_time(self) -> float:
         """CPU seconds the plant's loop has used so far (its own thread only, whoever asks)."""

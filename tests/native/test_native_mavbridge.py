@@ -28,7 +28,7 @@ def start_bridge(native_fmu, tmp_path):
     yield start
     for p in procs:
         p.stop()
-        assert f"quad.fmu: {native_fmu}" in p.log_path.read_text()  # the bridge said which FMU it flew
+        assert f"quad_native.fmu: {native_fmu}" in p.log_path.read_text()  # the bridge said which FMU it flew
 
 
 test_heartbeat_identity_and_landed_start = gcs_tests.test_heartbeat_identity_and_landed_start
