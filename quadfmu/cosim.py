@@ -8,6 +8,7 @@ communication step and reports the last values of every variable.
 from __future__ import annotations
 
 import html
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,6 +30,9 @@ class SystemRun:
 
 
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+
+
+SLICE = NS  # 1 s of simulated time: a whole number of any step libcosim's systems here use
 
 
 def system_path(system: str | Path) -> Path:
@@ -163,8 +167,12 @@ def run_system(system: Path | str, stop_time: float, step_size: float | None = N
     if real_time:
         ex.real_time_simulation_enabled(True)
         ex.real_time_factor_target(real_time_factor)
-    if not ex.simulate_until(int(round(stop_time * NS))):
-        raise CosimError(f"libcosim stopped before t = {stop_time}: a slave failed (see the FMU log)")
+    end = int(round(stop_time * NS))
+    # In slices of simulated time: a Ctrl-C reaches Python only between libcosim's calls, and one
+    # call for all of a real-time run would keep it waiting until the end.
+    for until in itertools.chain(range(SLICE, end, SLICE), [end]):
+        if not ex.simulate_until(until):
+            raise CosimError(f"libcosim stopped before t = {stop_time}: a slave failed (see the FMU log)")
     readers = {
         CosimVariableType.REAL.value: observer.last_real_values,
         CosimVariableType.INTEGER.value: observer.last_integer_values,
