@@ -73,3 +73,55 @@ def test_every_file_a_page_or_docstring_names_exists():
                       for name in NAMED_FILE.findall(text)
                       if not (REPO / name).exists() and not any(p in name for p in PLACEHOLDERS)})
     assert missing == []
+
+
+def _layout_names(block: str) -> list[str]:
+    """The quadfmu/ and mavbridge/ modules and folders a layout block names, as repository paths.
+
+    A line at the left margin names a path; one indented by two spaces, names (comma-separated)
+    inside the last top-level folder; a line indented further continues the description. In a
+    description, outside parentheses, a lone lower-case word between commas, colons or
+    semicolons (`tracer`, `emit_c.py`, `static/`) names a module or folder of that line's folder;
+    anything of more words is prose."""
+    entries: list[tuple[list[str], str]] = []
+    top = ""
+    for line in block.splitlines():
+        indent = len(line) - len(line.lstrip())
+        if indent > 4 and entries:
+            entries[-1] = (entries[-1][0], entries[-1][1] + " " + line.strip())
+            continue
+        head = re.match(r"\s*([\w./]+(?:, [\w./]+)*)\s+(.*)", line)
+        if head is None:
+            continue
+        paths = [p.strip() for p in head[1].split(",")]
+        if indent == 0:
+            top = paths[0] if paths[0].endswith("/") else ""
+        else:
+            paths = [top + p for p in paths]
+        entries.append((paths, head[2]))
+    names = []
+    for paths, description in entries:
+        names += paths
+        folder = paths[0] if paths[0].endswith("/") else paths[0].rpartition("/")[0] + "/"
+        prose = re.sub(r"\([^()]*\)", "", description)
+        names += re.findall(r"(?<![\w./])((?:quadfmu|mavbridge)/[\w./]*\w/?)", description)
+        names += [folder + item.strip() for item in re.split(r"[,;:]", prose)
+                  if re.fullmatch(r"[a-z_][a-z0-9_]*(?:\.py|/)?", item.strip())]
+    return [n for n in names if n.startswith(("quadfmu/", "mavbridge/"))]
+
+
+def test_every_module_a_layout_names_exists():
+    for page in ("README.md", "docs/index.md"):
+        (block,) = [b for lang, b in re.findall(r"^```(\w*)\n(.*?)^```", (REPO / page).read_text(), re.M | re.S)
+                    if not lang and b.startswith("quadfmu/")]
+        names = _layout_names(block)
+        assert len(names) > 20 and "quadfmu/native/" in names, (page, names)
+        missing = [n for n in names if not ((REPO / n).exists() or (REPO / f"{n}.py").is_file())]
+        assert missing == [], page
+
+
+def test_the_layout_rule_finds_a_module_that_is_gone():
+    names = _layout_names("quadfmu/native/     quad_native.fmu: tracer (on symbolic values), emit_c\n"
+                          "mavbridge/          MAVLink, by role:\n  wire/             codec, links, a telemetry log\n")
+    assert names == ["quadfmu/native/", "quadfmu/native/tracer", "quadfmu/native/emit_c", "mavbridge/",
+                     "mavbridge/wire/", "mavbridge/wire/codec", "mavbridge/wire/links"]
