@@ -13,6 +13,7 @@ import fcntl
 import json
 import os
 import re
+import shlex
 import shutil
 import signal
 import socket
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from page_commands import commands, words
 
 from mavbridge.campaign import instances
 from mavbridge.campaign.report import FIGURES
@@ -200,8 +202,10 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
 
 
 def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_the_rest(tmp_path):
+    """docs/campaigns.md's `--resume` line, as typed, after the same command without it was interrupted."""
+    (resume,) = [c for c in commands(REPO / "docs" / "campaigns.md") if words(c).endswith("--resume")]
     out = _examples(tmp_path) / "ardupilot"
-    command = _mavbridge("campaign", "ardupilot_wind.toml", "--out", "ardupilot", "--workers", "2")
+    command = _mavbridge(*shlex.split(words(resume))[1:-1])
     first = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              start_new_session=True, cwd=tmp_path)
     runs = out / "runs"
@@ -215,7 +219,8 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     assert not _alive(_descendants(first.pid))
     refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
-    second = subprocess.run([*command, "--resume"], env=_env(), capture_output=True, text=True, timeout=900,
+    env = dict(_env(), PATH=os.pathsep.join([str(BIN), os.environ.get("PATH", "")]))
+    second = subprocess.run(["bash", "-c", resume], env=env, capture_output=True, text=True, timeout=900,
                             cwd=tmp_path)
     assert second.returncode == 0, second.stdout + second.stderr
     assert f"({len(kept)} already done)" in second.stderr

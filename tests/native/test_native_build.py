@@ -3,8 +3,10 @@ own sources/ by fmpy's CMake path."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -13,6 +15,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
+from page_commands import commands, words
 
 from quadfmu.cli import main
 from quadfmu.native.build import C_FILES
@@ -84,19 +87,22 @@ def simulate_dir(path: str):
                              output=["x", "z", "phi", "theta", "psi", "omega1_out", "energy"])
 
 
-def test_cli_builds_it_as_the_page_says(tmp_path, capsys, monkeypatch):
-    assert "```bash\nquadfmu build --native\n```" in NATIVE_PAGE.read_text()
-    monkeypatch.chdir(tmp_path)
-    assert main(["build", "--native"]) == 0
-    assert (tmp_path / "quad_native.fmu").is_file()
-    assert "quad_native.fmu" in capsys.readouterr().out
-    assert not (tmp_path / "quad.fmu").exists()
+def test_cli_builds_it_as_the_page_says(tmp_path):
+    """The page's `--host-only` line, as typed (its every-platform lines are test_native_platforms.py's)."""
+    (command,) = [c for c in commands(NATIVE_PAGE) if words(c) == "quadfmu build --native --host-only"]
+    env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+    done = subprocess.run(["bash", "-c", command], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "quad_native.fmu" in done.stdout
+    with zipfile.ZipFile(tmp_path / "quad_native.fmu") as z:
+        assert [n for n in z.namelist() if n.startswith("binaries/")] == [f"binaries/{fmpy.platform}/quad_native.so"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["quad_native.fmu"]
 
 
 @pytest.mark.skipif(fmpy.platform != "linux64" or shutil.which("cc") is None, reason="cc on Linux")
 def test_the_pages_compile_command_rebuilds_it_from_its_sources(native_fmu, tmp_path):
     """docs/native.md's `cc ...` line, as typed, in a folder holding the FMU's sources/."""
-    (command,) = [line for line in NATIVE_PAGE.read_text().splitlines() if line.startswith("cc ")]
+    (command,) = [c for c in commands(NATIVE_PAGE) if c.startswith("cc ")]
     assert all(f"sources/{name}" in command for name in C_FILES)
     unzipped = tmp_path / "fmu"
     with zipfile.ZipFile(native_fmu) as z:

@@ -20,12 +20,13 @@ import fmpy
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
+from page_commands import commands, words
 from test_native_c_host import C_HOST, build_c_host, run_c_host
 
 from quadfmu.cli import main
-from quadfmu.native.build import build_native
 from quadfmu.native.platforms import CPU_TYPE_ARM64, CPU_TYPE_X86_64, universal_slices, zig_available, zig_cc
 
+REPO = Path(__file__).resolve().parents[2]
 REQUIRED = os.environ.get("QUADFMU_REQUIRE_CROSS") == "1"
 FMI2_FOLDERS = {"linux64": ".so", "aarch64-linux": ".so", "win64": ".dll", "darwin64": ".dylib"}
 FMI3_FOLDERS = {"x86_64-linux": ".so", "aarch64-linux": ".so", "x86_64-windows": ".dll", "x86_64-darwin": ".dylib",
@@ -44,10 +45,17 @@ def missing(reason: str) -> None:
 
 @pytest.fixture(scope="session")
 def all_platforms(tmp_path_factory, native_fmu):  # native_fmu: skips without a C compiler
+    """docs/native.md's two every-platform lines, as typed, in one folder: FMI 2.0, then 3.0."""
     if not zig_available():
         missing("no cross compiler: pip install 'quadfmu[native]' (ziglang)")
     folder = tmp_path_factory.mktemp("all_platforms")
-    return build_native(folder / "quad_native.fmu", 2, "all"), build_native(folder / "quad_native_fmi3.fmu", 3, "all")
+    env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+    shown = [c for c in commands(REPO / "docs" / "native.md") if words(c).startswith("quadfmu build --native")]
+    for wanted in ("quadfmu build --native", "quadfmu build --native --fmi-version 3"):
+        command = next(c for c in shown if words(c) == wanted)
+        done = subprocess.run(["bash", "-c", command], cwd=folder, env=env, capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, done.stderr
+    return folder / "quad_native.fmu", folder / "quad_native_fmi3.fmu"
 
 
 def members(fmu: Path) -> dict[str, bytes]:

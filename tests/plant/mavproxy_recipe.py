@@ -2,11 +2,12 @@
 
     unshare -n -m python mavproxy_recipe.py px4|ardupilot --fmu quad.fmu
 
-Inside a private network and mount namespace (as sitl_flight.py runs): `mavbridge --autopilot ...
---launch ...` starts the plant and the autopilot, MAVProxy connects as the page says, and each
-line of the page's recipe is typed at its prompt as a user would, retried while the autopilot is
-still starting (the page says to). MAVProxy relays to a pymavlink observer that reads the height
-and the arming state. The last line printed is `RESULT {json}`.
+Inside a private network and mount namespace (as sitl_flight.py runs): the page's own
+`mavbridge --autopilot ... --launch path/to/...` line, as typed (the autopilot's folder for the
+placeholder), starts the plant and the autopilot in a fresh folder holding quad.fmu, MAVProxy
+connects as the page says, and each line of the page's recipe is typed at its prompt as a user
+would, retried while the autopilot is still starting (the page says to). MAVProxy relays to a
+pymavlink observer that reads the height and the arming state. The last line printed is `RESULT {json}`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import contextlib
 import json
 import os
 import queue
-import re
 import shutil
 import signal
 import subprocess
@@ -30,6 +30,9 @@ from pathlib import Path
 from pymavlink import mavutil
 from sitl_flight import ARDUCOPTER, MAVPROXY, PX4_DIR, private_tmp_script, visible_paths
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from page_commands import commands, typed, words
+
 from mavbridge.plant.launch import stop_process
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "autopilots.md"
@@ -40,10 +43,12 @@ READY = {"px4": "parameters", "ardupilot": "EKF3 IMU0 is using GPS"}
 
 def recipe(autopilot: str, page: Path = PAGE) -> list[str]:
     """The commands of the page's `<!-- AUTOPILOT mavproxy recipe ... -->` block, comments dropped."""
-    found = re.search(rf"<!-- {autopilot} mavproxy recipe[^>]*-->\s*```text\n(.*?)```", page.read_text(), re.S)
-    if found is None:
-        raise ValueError(f"{page}: no {autopilot} MAVProxy recipe")
-    return [line.split("#", 1)[0].strip() for line in found[1].splitlines() if line.split("#", 1)[0].strip()]
+    return commands(page, f"{autopilot} mavproxy")
+
+
+def launch_line(autopilot: str, page: Path = PAGE) -> str:
+    """The page's first `mavbridge --autopilot AUTOPILOT --launch ...` line, comment and all."""
+    return next(c for c in commands(page) if words(c).startswith(f"mavbridge --autopilot {autopilot} --launch"))
 
 
 class Session:
@@ -154,10 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     result: dict = {"commands": commands}
     session = plant = None
     try:
-        launch = PX4_DIR if args.autopilot == "px4" else ARDUCOPTER
-        plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", args.autopilot, "--launch",
-                                  str(launch), "--fmu", str(work / "quad.fmu"), "--speed", "0",
-                                  "--workdir", str(work / "autopilot")],
+        line = typed(launch_line(args.autopilot), {"px4": str(PX4_DIR), "arducopter": str(ARDUCOPTER)})
+        result["launch"] = line
+        env = dict(os.environ, QUADFMU_FMU=str(work / "quad.fmu"),  # the FMU under test, not the cached build
+                   PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+        plant = subprocess.Popen(["bash", "-c", f"exec {line}"], cwd=work, env=env,
                                  stdout=open(work / "plant.log", "w"), stderr=subprocess.STDOUT)  # noqa: SIM115
         session = Session(args.autopilot, work)
         result.update(fly(args.autopilot, commands, session), ok=True)

@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from mavproxy_recipe import recipe
+from mavproxy_recipe import launch_line, recipe
+from page_commands import commands, words
 from sitl_flight import MAVPROXY
 from test_plant_sitl import SITL, needs_sitl
 
@@ -25,6 +26,12 @@ def test_the_recipes_are_what_the_page_shows():
     assert recipe("ardupilot") == ["mode guided", "arm throttle", "takeoff 5", "mode land"]
 
 
+def test_the_readme_launches_the_autopilots_as_this_page_does():
+    """README.md's two launch lines are the ones the recipes fly, so that flight runs them too."""
+    readme = [words(c) for c in commands(REPO / "README.md") if " --launch " in c and "--view" not in c]
+    assert readme == [words(launch_line("px4")), words(launch_line("ardupilot"))]
+
+
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_the_pages_mavproxy_recipe_takes_off_holds_and_lands(quad_fmu, autopilot):
     env = dict(os.environ, QUADFMU_SITL=str(SITL), PYTHONUNBUFFERED="1",
@@ -38,5 +45,6 @@ def test_the_pages_mavproxy_recipe_takes_off_holds_and_lands(quad_fmu, autopilot
     shown = "\n".join(r.get("mavproxy", []))
     assert r["ok"], f"{r.get('error')}\n{shown}\n{r.get('plant_log', '')}\n{r.get('trace', '')}"
     assert r["commands"] == recipe(autopilot)
+    assert r["launch"].startswith(f"mavbridge --autopilot {autopilot} --launch {SITL}")
     assert r["target"] == 5.0 and abs(r["climbed"] - 5.0) < 1.0, shown
     assert r["final_height"] < 0.5 and not r["armed"], shown

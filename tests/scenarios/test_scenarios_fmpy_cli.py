@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 import subprocess
 import sys
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from page_commands import commands
 
 from quadfmu.scenarios import load_scenario, scenario_names
 from quadfmu.scenarios.fmpy_cli import fmpy_args, fmpy_command, value_literal
@@ -21,14 +23,11 @@ SCENARIOS_PAGE = REPO_ROOT / "docs" / "scenarios.md"  # the page that owns these
 
 def documented_commands() -> dict[str, str]:
     """scenario name -> the `fmpy simulate` line the scenarios page gives for it."""
-    commands = {}
-    text = SCENARIOS_PAGE.read_text()
-    section = text.split("## With the plain fmpy command line", 1)[1].split("\n## ", 1)[0]
-    for line in section.splitlines():
-        if line.startswith("fmpy simulate "):
-            name = line.split("--output-file ")[1].split()[0].removesuffix("_out.csv")
-            commands[name] = line
-    return commands
+    found = {}
+    for line in commands(SCENARIOS_PAGE):
+        if line.startswith("fmpy simulate ") and "--input-file scenarios/fmpy/" in line:
+            found[line.split("--output-file ")[1].split()[0].removesuffix("_out.csv")] = line
+    return found
 
 
 def test_docs_give_the_exact_fmpy_command_of_every_scenario():
@@ -50,8 +49,9 @@ def test_fmpy_cli_command_runs_and_matches_the_runner(scenario_runs, quad_fmu, t
     (tmp_path / "scenarios").symlink_to(REPO_ROOT / "scenarios")
     args = shlex.split(documented_commands()[name])
     assert args == fmpy_args(load_scenario(name))
-    fmpy = Path(sys.executable).with_name("fmpy")
-    proc = subprocess.run([str(fmpy), *args[1:]], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+    proc = subprocess.run(["bash", "-c", documented_commands()[name]], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=120)  # as typed
     assert proc.returncode == 0, proc.stderr
     cli = read_result(tmp_path / f"{name}_out.csv")
     runner = scenario_runs[name].result
