@@ -41,6 +41,27 @@ from sitl_flight import SHARED, private_tmp_script, visible_paths  # noqa: E402
 STOP_TIMEOUT = 30.0
 START_TIMEOUT = 180.0
 WRITES = re.compile(r"(?:--output-file|--output|--plot|--record|-o)\s+(\S+)")
+# What a command writes where its options do not say (the page's text does).
+WRITES_BY_DEFAULT = {"quadfmu build": ["quad.fmu"], "quadfmu build --all": ["quad.fmu", "mavlink_gateway.fmu"],
+                     "mkdocs build --strict": ["site/index.html"]}
+
+
+def written(command: str) -> list[str]:
+    """The files a command that ended says it wrote: its output options, a campaign's report in
+    its results folder (--out DIR, default NAME_results), a figures folder, the defaults above;
+    for each part of an `a && b` line."""
+    names = []
+    for part in words(command).split("&&"):
+        w = shlex.split(part)
+        w[0] = Path(w[0]).name  # .venv/bin/mkdocs is mkdocs
+        names += WRITES.findall(part)
+        if w[:2] == ["mavbridge", "campaign"]:
+            out = w[w.index("--out") + 1] if "--out" in w else f"{Path(w[2]).stem}_results"
+            names.append(f"{out}/report.html")
+        if "--dir" in w:
+            names.append(f"{w[w.index('--dir') + 1]}/step_response.png")
+        names += WRITES_BY_DEFAULT.get(" ".join(w), [])
+    return names
 
 
 def _heartbeat(url: str, since: float, proc: subprocess.Popen) -> str:
@@ -177,10 +198,10 @@ def run_page(folder: Path, places: dict, commands: list[str]) -> dict:
                 if promised is None:
                     proc.communicate(timeout=900)
                     assert proc.returncode == 0, f"exit {proc.returncode}:\n{log.read_text(errors='replace')[-3000:]}"
-                    written = WRITES.findall(words(line))
-                    for name in written:
+                    wrote = written(line)
+                    for name in wrote:
                         assert (folder / name).is_file() and (folder / name).stat().st_size > 0, f"no {name}"
-                    outcome["result"] = f"exit 0{', wrote ' + ', '.join(written) if written else ''}"
+                    outcome["result"] = f"exit 0{', wrote ' + ', '.join(wrote) if wrote else ''}"
                 else:
                     outcome["result"] = promised
                     if words(line).endswith("&") or words(line).startswith(KEPT):

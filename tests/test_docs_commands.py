@@ -122,9 +122,18 @@ def _autopilots(folder: Path, quad_fmu: Path) -> dict:
     return {"px4": str(folder / "px4"), "PATH": str(SITL / "ardupilot")}
 
 
+def _campaigns(folder: Path, quad_fmu: Path) -> dict:
+    """The shipped example campaigns and their plan where the user has them; RUN_ID: the first run's id."""
+    from mavbridge.campaign.spec import load_campaign
+
+    for name in ("px4_wind.toml", "ardupilot_wind.toml", "short_hop.plan"):
+        shutil.copy(REPO / "mavbridge" / "campaign" / "examples" / name, folder)
+    return {"run_id": load_campaign(folder / "px4_wind.toml").expand()[0]["run_id"]}
+
+
 # page -> how the user's folder looks before the page's first command (returns placeholder values).
 PREPARE = {"README.md": _readme, "docs/scenarios.md": _scenarios, "docs/development.md": lambda f, q: _checkout(f),
-           "docs/autopilots.md": _autopilots}
+           "docs/autopilots.md": _autopilots, "docs/campaigns.md": _campaigns}
 
 
 def _shown() -> list[tuple[str, str]]:

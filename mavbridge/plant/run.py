@@ -165,6 +165,8 @@ def run_one(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as error:
         print(f"mavbridge: {error}", flush=True)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C while starting, before the handlers above: stopped, not a traceback
+        return 130
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, signal.SIG_DFL if handler is None else handler)
