@@ -94,16 +94,20 @@ def cross_compile(platform: Platform, flags: tuple[str, ...], sources: Path, c_f
         if (tag, zig_target) in _images:
             images.append(_images[tag, zig_target])
             continue
-        out = work / f"quad_native-{zig_target}{platform.suffix}"
-        command = [*zig_cc(zig_target), *flags, "-s", "-shared", "-I", str(sources), "-o", str(out),
-                   *(str(sources / name) for name in c_files)]
+        # written by a relative name in a folder of its own: a Mach-O library carries the name it was
+        # written as (its install name), so an absolute temporary path would make every build differ
+        folder = work / zig_target
+        folder.mkdir(parents=True, exist_ok=True)
+        out = folder / f"quad_native{platform.suffix}"
+        command = [*zig_cc(zig_target), *flags, "-s", "-shared", "-I", str(sources.resolve()), "-o", out.name,
+                   *(str((sources / name).resolve()) for name in c_files)]
         if "windows" not in zig_target:
             command.append("-lm")
         env = {**os.environ}
         # zig keeps its compiled C libraries in a cache; the default (~/.cache/zig) is fine, but a
         # read-only or missing home must not fail the build
         env.setdefault("ZIG_GLOBAL_CACHE_DIR", str(_zig_cache()))
-        result = subprocess.run(command, capture_output=True, text=True, env=env)
+        result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=folder)
         if result.returncode != 0:
             raise NativeBuildError(f"cross-compiling quad_native for {zig_target} failed "
                                    f"({' '.join(command)}):\n{result.stderr}")
