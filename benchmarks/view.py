@@ -2,16 +2,17 @@
 and ArduCopter SITL hovering on quad.fmu, with `--view` and the page open in headless Chromium,
 against the same flight without `--view`.
 
-    python benchmarks/view.py [--fmu quad.fmu] [--hover 30] [--repeat 1] [--browser-nice 0] [--no-browser]
+    python benchmarks/view.py [--fmu quad.fmu] [--hover 120] [--repeat 2] [--browser-nice 0] [--no-browser]
                               [--autopilots px4,ardupilot]
 
 Each flight is tests/plant/sitl_flight.py's `hover-process` (the plant as users run it,
 `mavbridge --autopilot ...` in its own process; simulated time from the autopilot's telemetry),
-in a private network and mount namespace (needs root for `unshare`). With --view, Chromium (Debian's,
-by Playwright, SwiftShader) keeps the page open, following the vehicle, for the whole flight.
+in a private network and mount namespace (needs root for `unshare`). Each round flies three times,
+in a rotating order: without --view; with --view and no page open (the taps and the server alone);
+with the page open in Chromium (Debian's, by Playwright, SwiftShader), following the vehicle. The
+hover is timed once the page has loaded and is receiving.
 The goal: within 5 %. Chromium draws WebGL on the CPU here, on the cores the autopilot and the
-plant use: --browser-nice lowers its priority, and --no-browser measures `--view` with no page open
-(the taps and the server alone).
+plant use: --browser-nice lowers its priority; --no-browser leaves out the flights with the page.
 """
 
 from __future__ import annotations
@@ -152,6 +153,9 @@ def main() -> int:
         args.speed, args.fmu = 0.0, str(args.fmu)
         print("RESULT " + json.dumps(inside(args)), flush=True)
         return 0
+    sides = ("plain", "view", "page")  # without --view; --view and no page; --view with the page open
+    if args.no_browser:
+        sides = ("plain", "view")
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
         fmu = args.fmu
@@ -160,34 +164,38 @@ def main() -> int:
 
             fmu = build_quad(Path(tmp) / "quad.fmu")
         for autopilot in args.autopilots.split(","):
-            pairs = []
-            for i in range(args.repeat):  # ABBA...: a load that drifts during a pair favours neither side
-                pair = {}
-                for view in (False, True) if i % 2 == 0 else (True, False):
+            rounds = []
+            for i in range(args.repeat):  # the order rotates: a load that drifts during a round favours no side
+                round_ = {}
+                for side in sides[i % len(sides):] + sides[:i % len(sides)]:
                     load = os.getloadavg()[0]
-                    result = flight(fmu, autopilot, view, args.hover, args.browser_nice, not args.no_browser)
-                    pair["view" if view else "plain"] = {"real_time_factor": result["real_time_factor"],
-                                                         "plant_cpu_share": result["plant_cpu_share"],
-                                                         "load_before": load, "load_after": os.getloadavg()[0],
-                                                         "browser": result["browser"]}
-                pair["ratio"] = pair["view"]["real_time_factor"] / pair["plain"]["real_time_factor"]
-                pairs.append(pair)
-            figures[autopilot] = pairs
-    print(f"the machine is shared (2 cores, several people's work): load average 1 min now {os.getloadavg()[0]:.1f}; "
-          "above 2, other work competes for the cores and the figures scatter")
-    print(f"{'autopilot':<10} {'without --view':>15} {'with the page open':>19} {'ratio':>7} {'goal':>6} "
-          f"{'load (min..max)':>18} {'page while timed: messages, frames/s':>37}")
-    for name, pairs in figures.items():
-        for f in pairs:
-            plain, view = f["plain"], f["view"]
-            loads = sorted(x for side in (plain, view) for x in (side["load_before"], side["load_after"]))
-            print(f"{name:<10} {plain['real_time_factor']:>14.2f}x {view['real_time_factor']:>18.2f}x "
-                  f"{f['ratio']:>7.3f} {1 - GOAL:>5.2f}+ {loads[0]:>8.1f}..{loads[-1]:<8.1f} "
-                  f"{view['browser'].get('messages', 0):>26}, {view['browser'].get('fps', 0.0):.1f}")
-        ratios = sorted(f["ratio"] for f in pairs)
-        print(f"{name}: median ratio {ratios[len(ratios) // 2]:.3f} over {len(ratios)} pair(s)")
-    print("no page open: --view's server and taps alone" if args.no_browser else
-          f"Chromium's nice value: {args.browser_nice}")
+                    result = flight(fmu, autopilot, side != "plain", args.hover, args.browser_nice, side == "page")
+                    round_[side] = {"real_time_factor": result["real_time_factor"],
+                                    "plant_cpu_share": result["plant_cpu_share"],
+                                    "load_before": load, "load_after": os.getloadavg()[0],
+                                    "browser": result["browser"]}
+                for side in sides[1:]:
+                    round_[f"ratio_{side}"] = round_[side]["real_time_factor"] / round_["plain"]["real_time_factor"]
+                rounds.append(round_)
+            figures[autopilot] = rounds
+    print(f"load average 1 min now {os.getloadavg()[0]:.1f} (2 cores; above 2, other work competes for them and the "
+          f"figures scatter); Chromium's nice value {args.browser_nice}; goal: ratio >= {1 - GOAL:.2f}")
+    print(f"{'autopilot':<10} {'without --view':>15} {'--view, no page':>16} {'ratio':>6} {'page open':>10} "
+          f"{'ratio':>6} {'load (min..max)':>16} {'page while timed: messages, frames/s':>37}")
+    for name, rounds in figures.items():
+        for r in rounds:
+            loads = sorted(x for side in sides for x in (r[side]["load_before"], r[side]["load_after"]))
+            page = r.get("page")
+            print(f"{name:<10} {r['plain']['real_time_factor']:>14.2f}x {r['view']['real_time_factor']:>15.2f}x "
+                  f"{r['ratio_view']:>6.3f} "
+                  + (f"{page['real_time_factor']:>9.2f}x {r['ratio_page']:>6.3f} " if page else f"{'-':>10} {'-':>6} ")
+                  + f"{loads[0]:>7.1f}..{loads[-1]:<7.1f}"
+                  + (f" {page['browser'].get('messages', 0):>26}, {page['browser'].get('fps', 0.0):.1f}"
+                     if page else ""))
+        for side in sides[1:]:
+            ratios = sorted(r[f"ratio_{side}"] for r in rounds)
+            print(f"{name}: median ratio {'with --view and no page' if side == 'view' else 'with the page open'} "
+                  f"{ratios[len(ratios) // 2]:.3f} over {len(ratios)} round(s)")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1))
     return 0
