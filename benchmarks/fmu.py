@@ -209,7 +209,7 @@ def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float])
     at_1s, at_1s_cpu = rtf["quad.fmu", 1.0] / floor_wall, cpu_rtf["quad.fmu", 1.0] / floor_cpu
     print(f"   the step response at 1 s steps / the floor (CPU time, which other work on the machine moves less): "
           f"{at_1s:.2f} [{at_1s_cpu:.2f}]")
-    like_the_floor(fmu, floor)
+    like_the_floor(fmu)
     ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
     native_10ms = rtf["quad_native.fmu", 0.01]
     print(f"   target quad_native >= {TARGET_NATIVE_FMPY:g}x real time in fmpy at 10 ms steps: "
@@ -234,27 +234,32 @@ def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float])
           f"ctypes add {fmpy_call * 1e6:.1f} us per communication step")
 
 
-def like_the_floor(fmu: str, floor: tuple[float, float]) -> None:
+def like_the_floor(fmu: str) -> None:
     """quad.fmu on the floor's own motion (the open-loop tumble: no controller), RK4 at 1 s
-    communication steps, in both formulations; and what the controller adds per internal step."""
-    floor_cpu_us = STOP / floor[1] / (STOP / 1e-3) * 1e6
-    print(f"   like for like, the floor's tumble (mode 0, no controller), RK4 h = 1 ms, 1 s steps; the floor takes "
-          f"{floor_cpu_us:.2f} us of CPU per step:")
+    communication steps, in both formulations; and what the controller adds per internal step.
+    Each figure alternates its runs with the floor's, so both see the same machine: on a shared
+    machine the speed of a core changes by tens of percent from one second to the next."""
+    steps = STOP / 1e-3
+    print("   like for like, the floor's tumble (mode 0, no controller), RK4 h = 1 ms, 1 s steps, CPU time per step, "
+          "each against the floor timed alternately with it:")
     ratios = {}
-    for name, formulation in (("Euler-Lagrange", 1), ("quaternion", 2)):
-        runs = [step_loop(fmu, {**tumble_start(), "formulation": formulation}, 1.0) for _ in range(5)]
-        cpu = min(r[1] for r in runs)
-        ratios[name] = STOP / cpu / floor[1]
-        print(f"     quad.fmu, {name:14s}: {cpu / (STOP / 1e-3) * 1e6:.2f} us per step = {ratios[name]:.2f}x the floor "
-              f"(CPU time)")
-    loop = [step_loop(fmu, PAPER, 1.0) for _ in range(5)]
-    per_step = min(r[1] for r in loop) / (STOP / 1e-3) * 1e6
-    print(f"     quad.fmu, the step response (mode 1, Euler-Lagrange: the attitude PID samples at every 1 ms step): "
-          f"{per_step:.2f} us per step, the controller being the difference from the tumble's")
+    for name, start in (("Euler-Lagrange", {**tumble_start(), "formulation": 1}),
+                        ("quaternion", {**tumble_start(), "formulation": 2}),
+                        ("the step response", PAPER)):
+        fmu_cpu = floor_cpu = math.inf
+        for _ in range(5):
+            fmu_cpu = min(fmu_cpu, step_loop(fmu, start, 1.0)[1])
+            c0 = time.process_time()
+            floor_run()
+            floor_cpu = min(floor_cpu, time.process_time() - c0)
+        ratios[name] = floor_cpu / fmu_cpu
+        print(f"     quad.fmu, {name:17s}: {fmu_cpu / steps * 1e6:6.2f} us per step, the floor "
+              f"{floor_cpu / steps * 1e6:.2f} us: {ratios[name]:.2f}x the floor")
+    print("     (the step response is mode 1, Euler-Lagrange: its attitude PID samples at every 1 ms step, which the "
+          "floor does not have)")
     el = ratios["Euler-Lagrange"]
     print(f"   target quad.fmu RK4 >= {TARGET_RK4_FLOOR:g}x the floor on the floor's own motion (Euler-Lagrange, the "
-          f"default): {verdict(el >= TARGET_RK4_FLOOR)} (measured {el:.2f}; the floor has no controller, so the step "
-          f"response's ratio above is not like for like)")
+          f"default): {verdict(el >= TARGET_RK4_FLOOR)} (measured {el:.2f})")
 
 
 def rk45_grid(name: str, fmu: str, start: dict, reference: dict, floor: tuple[float, float]) -> None:
