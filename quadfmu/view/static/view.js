@@ -21,7 +21,8 @@ window.quadview = hook;
 
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 const canvas = $('scene');
-// Software WebGL (SwiftShader, no GPU) draws every pixel on the CPU: there, no multisampling.
+// Software WebGL (SwiftShader, llvmpipe: no GPU) draws every pixel on the CPU, the CPU the flight
+// runs on: there, no multisampling, a quarter of the pixels, and at most 10 frames a second.
 function softwareWebGL() {
   const gl = document.createElement('canvas').getContext('webgl2');
   const info = gl && gl.getExtension('WEBGL_debug_renderer_info');
@@ -29,8 +30,10 @@ function softwareWebGL() {
   gl?.getExtension('WEBGL_lose_context')?.loseContext();
   return /swiftshader|llvmpipe|software/i.test(name);
 }
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: !softwareWebGL(), preserveDrawingBuffer: true });
-renderer.setPixelRatio(window.devicePixelRatio);
+const SOFTWARE = softwareWebGL();
+const FRAME_MS = SOFTWARE ? 100 : 0;  // the shortest time between two drawn frames
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: !SOFTWARE, preserveDrawingBuffer: true });
+renderer.setPixelRatio((SOFTWARE ? 0.5 : 1) * window.devicePixelRatio);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color('#dfe6ee');
 scene.add(new THREE.HemisphereLight('#ffffff', '#667766', 2.2));
@@ -336,7 +339,7 @@ function live() {
       const [first, lastRtf] = [v.rtf[0], v.rtf[v.rtf.length - 1]];
       const rtf = v.rtf.length > 1 && lastRtf[0] > first[0] ? (lastRtf[1] - first[1]) / (lastRtf[0] - first[0]) : null;
       showHud(v, rtf);
-      showPlots(v.history, v.state.t);
+      plotsDue = true;
       hook.time = v.state.t;
     }
     dirty = true;
@@ -415,6 +418,8 @@ async function startReplay() {
 
 // --- the frame loop --------------------------------------------------------------------------
 let previous = performance.now();
+let drawnAt = previous;
+let plotsDue = false;  // new live data: the plots are drawn with the next frame
 function frame(now) {
   const dt = Math.min(0.1, (now - previous) / 1000);
   previous = now;
@@ -424,11 +429,15 @@ function frame(now) {
     if (cursor >= replay.end) { playing = false; $('play').textContent = 'play'; }
     showReplay();
   }
-  if (dirty) {
-    vehicles.forEach((v) => spin(v, dt));
+  if (dirty && now - drawnAt >= FRAME_MS) {
+    const sinceDrawn = Math.min(0.1, (now - drawnAt) / 1000);
+    drawnAt = now;
+    vehicles.forEach((v) => spin(v, sinceDrawn));
     moveCamera();
     renderer.render(scene, camera);
     vehicles.forEach((v) => { v.drawn = { ...onScreen(v), state: v.state }; });
+    if (plotsDue && vehicles[followed].state) showPlots(vehicles[followed].history, vehicles[followed].state.t);
+    plotsDue = false;
     hook.frames += 1;
     dirty = false;
   }
