@@ -143,7 +143,7 @@ def main() -> int:
     p.add_argument("--no-browser", action="store_true",
                    help="--view with no page open: the server and its taps alone, without a browser's CPU")
     p.add_argument("--autopilots", default="px4,ardupilot", help="which autopilots (comma-separated)")
-    p.add_argument("--repeat", type=int, default=2, help="pairs of flights per autopilot, alternating the order")
+    p.add_argument("--repeat", type=int, default=3, help="pairs of flights per autopilot, alternating the order")
     p.add_argument("--json", type=Path, help="also write the figures here")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--autopilot", default="px4", help=argparse.SUPPRESS)
