@@ -152,6 +152,10 @@ def stop(proc: subprocess.Popen, log: Path, command: str) -> str:
     if proc.poll() is None:
         if console:
             proc.stdin.close()
+        elif command.startswith("dask "):
+            # Its nanny closes its worker process itself; a SIGINT to both at once (a terminal's Ctrl-C
+            # to the group) races the two, and the worker then logs a closed-connection traceback.
+            os.kill(proc.pid, signal.SIGINT)
         else:
             os.killpg(proc.pid, signal.SIGINT)
         try:
