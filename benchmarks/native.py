@@ -163,8 +163,10 @@ def main() -> int:
                                      *host_command(native, tmp, steps)], {"PATH": "/usr/bin:/bin"})))
         simulated = steps * INTERVAL
         for name, (wall, cpu, process) in rows:
+            # Under Wine the host's clock() reads 0: no CPU figure rather than a meaningless one.
+            cpu_text = f"{simulated / cpu:.0f}x" if cpu > 0.05 * wall else "CPU time not measured"
             print(f"   {name:44s} {wall * 1e3:8.1f} ms = {simulated / wall:8.0f}x real time "
-                  f"[{simulated / max(cpu, 1e-9):.0f}x]; whole process {process:.2f} s; "
+                  f"[{cpu_text}]; whole process {process:.2f} s; "
                   f"{native_x86[0] / wall:.3g} of x86-64 native's speed")
     print(f"end: {load()}")
     return 0
