@@ -254,7 +254,11 @@ seed = {{ values = [5, 6] }}
                                 stderr=subprocess.STDOUT, text=True)
     pid_file = _wait("the first run's autopilot",
                      lambda: next(iter(work.glob(f"campaign_{run_ids[0]}_*/autopilot.pid")), None), 120)
-    time.sleep(2.0)
+    # Killed once it has said something (its log is part of the failed run's record), not after a
+    # fixed sleep: on a fast machine the whole short mission takes a few seconds.
+    log = pid_file.with_name("autopilot.log")
+    _wait("the first run's autopilot to log",
+          lambda: log.is_file() and "px4" in log.read_text(errors="replace").lower(), 120)
     os.kill(int(pid_file.read_text()), signal.SIGKILL)
     output, _ = campaign.communicate(timeout=600)
     assert campaign.returncode == 1, output  # one run failed
