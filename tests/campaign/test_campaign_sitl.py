@@ -170,7 +170,7 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
         # Its flight is under way once the worker has an autopilot among its descendants (the flight's child).
         _wait("a flight on worker 0", lambda: any("bin/px4 -d -i " in _command(p) for p in _descendants(victim.pid)),
               180)
-        time.sleep(3.0)
+        time.sleep(1.0)  # into its flight; a short mission on a fast machine is over within a few seconds
         flying = _descendants(victim.pid)
         assert len(flying) >= 2, flying
         victim.kill()

@@ -483,12 +483,14 @@ def _guided(f: Flight, g: Gcs) -> dict:
 
 def _disarm_after_landing(f: Flight, g: Gcs) -> bool:
     """Wait for the autopilot's land detector to disarm; after 15 s of simulated time, disarm by
-    command (in gusty wind ArduCopter's detector can keep waiting). True if it disarmed by itself."""
+    command (in gusty wind ArduCopter's detector can keep waiting). The command is the forced
+    disarm (param2 21196, the MAVLink spec's magic number), as a pilot would send it: a detector
+    that still thinks the vehicle flies refuses a plain one. True if it disarmed by itself."""
     try:
         f.wait("disarmed", lambda: not g.armed(), 15)
         return True
     except FlightError:
-        g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+        g.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
         f.wait("disarmed by command", lambda: not g.armed(), 10)
         return False
 
