@@ -11,7 +11,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
-from test_native_vs_quad import MATRIX, matrix_case, run_sampled
+from test_native_vs_quad import MATRIX, matrix_case, run_sampled, sampled
 
 from quadfmu.cli import main
 from quadfmu.native.build import build_native
@@ -94,17 +94,14 @@ def test_valid_with_the_fmi2_builds_variables_units_and_starts(fmi3_fmu, native_
 
 
 def run_sampled3(fmu, unzipdir: str, start: dict, dt: float, stop: float, every: int) -> dict:
-    """run_sampled's loop (tests/native/test_native_vs_quad.py) through the FMI 3.0 API."""
+    """run_sampled (tests/native/test_native_vs_quad.py) through the FMI 3.0 API, checking every step."""
     quad = Quad3(fmu, unzipdir).start(**start)
+
+    def no_event_and_at_its_end(reached) -> None:
+        assert reached == (False, False, False, pytest.approx(quad.t))
+
     try:
-        rows = [[quad.t, *quad.get(*quad.outputs)]]
-        for i in range(int(round(stop / dt))):
-            reached = quad.step(dt)
-            assert reached == (False, False, False, pytest.approx(quad.t))
-            if (i + 1) % every == 0:
-                rows.append([quad.t, *quad.get(*quad.outputs)])
-        data = np.array(rows, dtype=float)
-        return {n: data[:, j] for j, n in enumerate(["time", *quad.outputs])}
+        return sampled(quad, dt, stop, every, no_event_and_at_its_end)
     finally:
         quad.free()
 

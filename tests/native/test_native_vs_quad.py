@@ -83,15 +83,21 @@ def run_sampled(fmu, start: dict, dt: float, stop: float, every: int) -> dict:
     quad = Quad(fmu, name=f"matrix_{Path(fmu).stem}")
     try:
         quad.start(**start)
-        rows = [[quad.t, *quad.get(*quad.outputs)]]
-        for i in range(int(round(stop / dt))):
-            quad.step(dt)
-            if (i + 1) % every == 0:
-                rows.append([quad.t, *quad.get(*quad.outputs)])
-        data = np.array(rows, dtype=float)
-        return {n: data[:, j] for j, n in enumerate(["time", *quad.outputs])}
+        return sampled(quad, dt, stop, every)
     finally:
         quad.free()
+
+
+def sampled(quad, dt: float, stop: float, every: int, on_step=lambda result: None) -> dict:
+    """A started quad's outputs by name ("time" first): now, then after every `every` steps of dt
+    until `stop`; `on_step` sees what each step returned."""
+    rows = [[quad.t, *quad.get(*quad.outputs)]]
+    for i in range(int(round(stop / dt))):
+        on_step(quad.step(dt))
+        if (i + 1) % every == 0:
+            rows.append([quad.t, *quad.get(*quad.outputs)])
+    data = np.array(rows, dtype=float)
+    return {n: data[:, j] for j, n in enumerate(["time", *quad.outputs])}
 
 
 @pytest.mark.slow
