@@ -206,9 +206,6 @@ def native_section(fmu: str, native: str, tmp: Path, floor: tuple[float, float])
     for interval in (0.01, 1.0):
         print(f"   quad.fmu at {interval:g} s steps / the floor: {rtf['quad.fmu', interval] / floor_wall:.2f} "
               f"[{cpu_rtf['quad.fmu', interval] / floor_cpu:.2f}]")
-    at_1s, at_1s_cpu = rtf["quad.fmu", 1.0] / floor_wall, cpu_rtf["quad.fmu", 1.0] / floor_cpu
-    print(f"   the step response at 1 s steps / the floor (CPU time, which other work on the machine moves less): "
-          f"{at_1s:.2f} [{at_1s_cpu:.2f}]")
     like_the_floor(fmu)
     ratio = rtf["quad_native.fmu", 1.0] / rtf["quad.fmu", 1.0]
     native_10ms = rtf["quad_native.fmu", 0.01]

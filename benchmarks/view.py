@@ -90,15 +90,12 @@ def inside(args) -> dict:
     seen: dict = {}
     stop = threading.Event()
     thread = None
-    if args.view:
-        args.plant_arg = ["--view", "--view-port", str(VIEW_PORT)]
+    args.plant_arg = ["--view", "--view-port", str(VIEW_PORT)] if args.view else []
     if args.view and not args.no_browser:
         thread = threading.Thread(target=watch, args=(f"http://127.0.0.1:{VIEW_PORT}/", stop, seen, args.browser_nice),
                                   daemon=True)
         thread.start()
         args.before_measuring = lambda: page_open(seen, stop)  # the hover is timed with the page open
-    elif not args.view:
-        args.plant_arg = []
     result = hover_process(args)
     stop.set()
     if thread is not None:
