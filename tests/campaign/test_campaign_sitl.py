@@ -56,18 +56,24 @@ def _mavbridge(*args: str) -> list[str]:
     return [str(BIN / "mavbridge"), *args]
 
 
-def _descendants(pid: int) -> set[int]:
-    children: dict[int, list[int]] = {}
+def _stat(pid: int) -> list[str] | None:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
+def _descendants(pid: int) -> dict[int, str]:
+    """pid -> start time of every process below pid (the start time tells a pid reused later)."""
+    children: dict[int, list[tuple[int, str]]] = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
-    found, todo = set(), [pid]
+        fields = _stat(int(stat.parent.name))
+        if fields:
+            children.setdefault(int(fields[1]), []).append((int(stat.parent.name), fields[19]))
+    found, todo = {}, [pid]
     while todo:
-        for child in children.get(todo.pop(), []):
-            found.add(child)
+        for child, started in children.get(todo.pop(), []):
+            found[child] = started
             todo.append(child)
     return found
 
@@ -79,15 +85,14 @@ def _command(pid: int) -> str:
         return ""
 
 
-def _alive(pids: set[int]) -> set[int]:
-    alive = set()
-    for pid in pids:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != "Z":
-            alive.add(pid)
+def _alive(procs: dict[int, str]) -> dict[int, str]:
+    """Those of procs still running (not zombies, not a new process under a reused pid), with
+    their states and command lines."""
+    alive = {}
+    for pid, started in procs.items():
+        fields = _stat(pid)
+        if fields and fields[0] != "Z" and fields[19] == started:
+            alive[pid] = f"{fields[0]} {_command(pid)}"
     return alive
 
 
@@ -176,7 +181,10 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
         victim.kill()
         victim.wait(timeout=10)
         # The flight process and its autopilot die with the worker (no orphans, no ports held).
-        _wait("the killed worker's flight gone", lambda: not _alive(flying), 15)
+        deadline = time.monotonic() + 30  # SIGKILL is immediate; a loaded machine's teardown is not
+        while _alive(flying) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not _alive(flying), f"still running 30 s after the worker was killed: {_alive(flying)}"
         output, _ = campaign.communicate(timeout=900)  # generous: a loaded machine slows every run
         assert campaign.returncode == 0, output
         rows = _rows(out)
@@ -210,13 +218,14 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
                              start_new_session=True, cwd=tmp_path)
     runs = out / "runs"
     _wait("a finished run", lambda: runs.is_dir() and list(runs.glob("*.json")), 600)
+    flying = _descendants(first.pid)  # once it has exited, what it leaves is no longer below it
     first.send_signal(signal.SIGINT)
     output, _ = first.communicate(timeout=120)
     assert first.returncode == 130, output
     assert "run again with --resume" in output
     kept = {p.stem: p.stat().st_mtime_ns for p in runs.glob("*.json")}
     assert 1 <= len(kept) <= 3
-    assert not _alive(_descendants(first.pid))
+    assert flying and not _alive(flying)
     refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
     env = dict(_env(), PATH=os.pathsep.join([str(BIN), os.environ.get("PATH", "")]))
