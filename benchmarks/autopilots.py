@@ -10,6 +10,8 @@ For each autopilot, each in a private network and mount namespace (needs root fo
    simulation time. Figure: simulated seconds per wall second from the autopilot's own
    telemetry (time_boot_ms), and its ratio to the own-physics figure of the same flight.
 2. with the plant at --speed 1, idle: the plant's CPU time as a share of one core.
+   ArduCopter's plant flies on its compiled frame loop (the default) and, as "quad-py" and
+   "native-py", on its Python one.
 3. where each frame's wall time goes in the plant (from its statistics, read at the start and the
    end of the measured window): receive, decode, FMU set / step / get, sensor conversion, encode,
    send, waiting for the autopilot, and the rest of the loop.
@@ -35,7 +37,9 @@ REPO = Path(__file__).resolve().parents[1]
 SITL = Path(os.environ.get("QUADFMU_SITL") or next(
     (d for d in (REPO.parent / "shared" / "sitl", REPO.parents[1] / "shared" / "sitl") if d.is_dir()),
     REPO.parent / "shared" / "sitl"))
-PHYSICS = ("own", "quad", "native")
+# "-py": ArduCopter's plant on its Python frame loop (--frame-loop python), the reference the
+# compiled loop is measured against; PX4's plant has only that one.
+PHYSICS = ("own", "quad", "native", "quad-py", "native-py")
 # What the plant should reach (simulated seconds per wall second at --speed 0, and the plant's
 # share of a core at --speed 1).
 GOALS = {("px4", "native"): 15.0, ("px4", "quad"): 10.0, ("ardupilot", "native"): 12.0, ("ardupilot", "quad"): 6.0}
@@ -167,9 +171,11 @@ def run_case(case: dict) -> dict:
     try:
         if physics != "own":
             env = dict(os.environ, PYTHONPATH=case.get("plant_tree") or str(REPO))
+            loop = ["--frame-loop", "python" if physics.endswith("-py") else "compiled"] if autopilot == "ardupilot" \
+                else []
             plant = subprocess.Popen([sys.executable, "-m", "mavbridge", "--autopilot", autopilot, "--fmu",
                                       case["fmu"], "--speed", str(speed), "-q", "--stats-json", str(stats_path),
-                                      "--instances", str(instances)],
+                                      "--instances", str(instances), *loop],
                                      stdout=open(tmp / "plant.log", "w"), stderr=subprocess.STDOUT, env=env)  # noqa: SIM115
             procs.append(plant)
         if autopilot == "px4":
@@ -324,19 +330,21 @@ def main() -> int:
         tree = str(args.plant_tree.resolve()) if args.plant_tree else None
         results = []
         for autopilot in autopilots:
+            physics_here = [x for x in args.physics if autopilot == "ardupilot" or not x.endswith("-py")]
             for flight in args.flights:
-                for physics in args.physics:
+                for physics in physics_here:
                     results.append(case(autopilot=autopilot, physics=physics, flight=flight, speed=0,
-                                        seconds=args.seconds, fmu=fmus.get(physics), plant_tree=tree))
+                                        seconds=args.seconds, fmu=fmus.get(physics.removesuffix("-py")),
+                                        plant_tree=tree))
                     _progress(results[-1])
             if autopilot == "px4" and "native" in args.physics and args.instances > 1:
                 results.append(case(autopilot=autopilot, physics="native", flight="idle", speed=0,
                                     seconds=args.seconds, fmu=fmus["native"], plant_tree=tree,
                                     instances=args.instances))
                 _progress(results[-1])
-            for physics in (x for x in args.physics if x != "own"):
+            for physics in (x for x in physics_here if x != "own"):
                 results.append(case(autopilot=autopilot, physics=physics, flight="idle", speed=1,
-                                    seconds=args.paced, fmu=fmus[physics], plant_tree=tree))
+                                    seconds=args.paced, fmu=fmus[physics.removesuffix("-py")], plant_tree=tree))
                 _progress(results[-1])
     report(results, load_before)
     if args.json:
@@ -359,11 +367,11 @@ def report(results: list[dict], load_before: tuple, load_after: tuple | None = N
           f"{load_after[0]:.1f} after (above the core count, other work shares the machine)")
     fast = {(r["autopilot"], r["physics"], r["flight"]): r for r in results
             if r["speed"] == 0 and r.get("instances", 1) == 1}
-    print(f"\n{'autopilot':<10} {'flight':<6} {'physics':<8} {'sim s/wall s':>12} {'of own':>7} {'goal':>6} "
+    print(f"\n{'autopilot':<10} {'flight':<6} {'physics':<9} {'sim s/wall s':>12} {'of own':>7} {'goal':>6} "
           f"{'plant CPU':>9} {'us/step':>8} {'autopilot CPU':>13} {'load':>5}")
     for (autopilot, physics, flight), r in fast.items():
         if not r["ok"]:
-            print(f"{autopilot:<10} {flight:<6} {physics:<8} FAILED: {r['error'].splitlines()[0]}")
+            print(f"{autopilot:<10} {flight:<6} {physics:<9} FAILED: {r['error'].splitlines()[0]}")
             continue
         own = fast.get((autopilot, "own", flight))
         ratio = r["real_time_factor"] / own["real_time_factor"] if own and own["ok"] and physics != "own" else None
@@ -374,7 +382,7 @@ def report(results: list[dict], load_before: tuple, load_after: tuple | None = N
         # The plant's CPU per physics step: the figure the machine's load moves least.
         steps = r["real_time_factor"] * RATE[autopilot]  # per wall second
         per_step = "" if r["plant_cpu"] is None else f"{1e6 * r['plant_cpu'] / steps:.0f}"
-        print(f"{autopilot:<10} {flight:<6} {physics:<8} {r['real_time_factor']:>11.2f}x {ratio_text:>7} "
+        print(f"{autopilot:<10} {flight:<6} {physics:<9} {r['real_time_factor']:>11.2f}x {ratio_text:>7} "
               f"{goal_text:>6} {cpu_text:>9} {per_step:>8} {100 * r['autopilot_cpu']:>11.0f} % {r['load']:>5.1f}")
     for r in results:
         if r.get("instances", 1) > 1:
@@ -389,16 +397,16 @@ def report(results: list[dict], load_before: tuple, load_after: tuple | None = N
     for r in results:
         if r["speed"] == 1:
             text = f"{100 * r['plant_cpu']:.1f} %, {r['real_time_factor']:.3f}x real time" if r["ok"] else "FAILED"
-            print(f"  {r['autopilot']:<10} {r['physics']:<8} {text}")
+            print(f"  {r['autopilot']:<10} {r['physics']:<9} {text}")
     print("\nwhere a frame's wall time goes in the plant, us per frame at --speed 0 (and the plant's CPU time "
           "per frame: on a loaded machine the difference is time the plant waited for a core)")
-    print(f"{'autopilot':<10} {'flight':<6} {'physics':<8} " + " ".join(f"{k:>8}" for k in PHASES)
+    print(f"{'autopilot':<10} {'flight':<6} {'physics':<9} " + " ".join(f"{k:>8}" for k in PHASES)
           + f" {'total':>8} {'CPU':>8}")
     for (autopilot, physics, flight), r in fast.items():
         costs = r.get("frame_us") if r["ok"] else None
         if costs:
             cpu = r.get("plant_cpu_us_per_frame")
-            print(f"{autopilot:<10} {flight:<6} {physics:<8} " + " ".join(f"{costs[k]:>8.1f}" for k in PHASES)
+            print(f"{autopilot:<10} {flight:<6} {physics:<9} " + " ".join(f"{costs[k]:>8.1f}" for k in PHASES)
                   + f" {sum(costs.values()):>8.1f} {'' if cpu is None else f'{cpu:.1f}':>8}")
 
 

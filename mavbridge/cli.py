@@ -198,6 +198,9 @@ def make_parser() -> argparse.ArgumentParser:
                        help="sensor noise with bias random walk (default: on for PX4, whose validators fail "
                             "readings that never change; off for ArduPilot, which makes its own sensors)")
     plant.add_argument("--seed", type=_int_in(0, 2**31 - 1, "seed"), default=0, help="sensor-noise seed")
+    plant.add_argument("--frame-loop", choices=("compiled", "python"),
+                       help="ArduPilot: serve frames in the compiled loop (built with the system's C compiler on "
+                            "first use) or the Python one (default: compiled when it builds; the frames are the same)")
     plant.add_argument("--launch", type=_existing, metavar="PATH",
                        help="also start the autopilot: PX4's SITL folder (bin/px4, etc/) or the arducopter binary")
     plant.add_argument("--autopilot-params", type=_param_file, metavar="FILE",
@@ -216,7 +219,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 _BUILTIN_ONLY = ("out", "signing_key", "tlog", "sysid")
-_PLANT_ONLY = ("vehicle", "frame", "rate", "launch", "autopilot_params", "workdir")
+_PLANT_ONLY = ("vehicle", "frame", "rate", "frame_loop", "launch", "autopilot_params", "workdir")
 _LAUNCH_ONLY = ("autopilot_params", "workdir")
 
 
@@ -233,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
         if used:
             parser.error(f"--{used[0].replace('_', '-')} is for the built-in autopilot; with --autopilot "
                          f"{args.autopilot} ground stations talk to the autopilot")
+        if args.frame_loop is not None and args.autopilot != "ardupilot":
+            parser.error(f"--frame-loop {args.frame_loop} is for --autopilot ardupilot (PX4's frames are served in "
+                         "Python)")
         launch_only = [n for n in _LAUNCH_ONLY if getattr(args, n) is not None]
         if launch_only and args.launch is None:
             parser.error(f"--{launch_only[0].replace('_', '-')} {getattr(args, launch_only[0])} needs --launch "

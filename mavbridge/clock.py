@@ -52,12 +52,16 @@ class Pacer:
                 self.resyncs += 1
                 self.start = began - self.n * self.period
                 late = 0.0
-            if len(self.lateness) < LATENESS_SAMPLES:
-                self.lateness.append(late)
-            else:
-                self.lateness[self._next_sample] = late
-                self._next_sample = (self._next_sample + 1) % LATENESS_SAMPLES
+            self.note_lateness(late)
         self.n += 1
+
+    def note_lateness(self, late: float) -> None:
+        """One step's lateness, for the statistics (a step taken elsewhere, e.g. in compiled code)."""
+        if len(self.lateness) < LATENESS_SAMPLES:
+            self.lateness.append(late)
+        else:
+            self.lateness[self._next_sample] = late
+            self._next_sample = (self._next_sample + 1) % LATENESS_SAMPLES
 
     def lateness_percentiles(self, *qs: float) -> list[float]:
         data = sorted(self.lateness)

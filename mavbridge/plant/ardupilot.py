@@ -15,14 +15,33 @@ not answered: one stray or forged packet does not send a flying vehicle home.
 
 from __future__ import annotations
 
+import ctypes
 import logging
+import math
 import socket
 import struct
+import time
+
+from fmpy.logging import addLoggerProxy
 
 from quadfmu.core.frames import quaternion_enu_to_ned
 
+from ..clock import MAX_LAG
+from . import frameloop
+from .fmuframe import GET_FAILED, SET_REFUSED, STEP_FAILED
 from .profiles import ARDUPILOT
-from .vehicle import CONVERT, DECODE, ENCODE, RECEIVE, SEND, PlantVehicle
+from .vehicle import (
+    CONVERT,
+    DECODE,
+    ENCODE,
+    MAX_BLOCK,
+    PACE_SLACK,
+    PHASES,
+    POLL_BEFORE_BLOCKING,
+    RECEIVE,
+    SEND,
+    PlantVehicle,
+)
 
 log = logging.getLogger("mavbridge")
 
@@ -33,6 +52,9 @@ PWM_MIN, PWM_RANGE = 1000.0, 1000.0
 MIN_RATE = 720.0  # Hz: below 1.8 x the 400 Hz loop ArduCopter refuses to arm (gyro rate too low)
 RESTART_SILENCE = 1.0  # s without a frame from the served ArduPilot before another source may take over
 RESTART_FRAMES = 2  # frames the other source must have sent by then
+# The compiled loop hands its account (time, steps, outputs, counters) to this object at least this
+# often: what other threads read of the vehicle is never older.
+SERVE_SLICE = 0.02  # s of wall time
 
 # Positions of ARDUPILOT.outputs in a vehicle's output values (PlantVehicle.values).
 ACC_X, ACC_Y, ACC_Z, GYRO_X, GYRO_Y, GYRO_Z, X, Y, Z, VX, VY, VZ, QW, QX, QY, QZ = (
@@ -110,12 +132,19 @@ class ArduPilotLink:
                 return None
             except OSError:  # e.g. ICMP port unreachable from a reply to a SITL that has gone
                 continue
-            packet = parse_servo_packet(data)
-            if packet is not None:
-                return packet, addr
-            self.garbage += 1
-            log.debug("ardupilot link on port %d: a %d-byte datagram from %s is not a servo packet",
-                      self.port, len(data), addr)
+            taken = self.take(data, addr)
+            if taken is not None:
+                return taken
+        return None
+
+    def take(self, data: bytes, addr) -> tuple[ServoPacket, tuple] | None:
+        """A datagram received: the servo packet and its source, or None (garbage, counted)."""
+        packet = parse_servo_packet(data)
+        if packet is not None:
+            return packet, addr
+        self.garbage += 1
+        log.debug("ardupilot link on port %d: a %d-byte datagram from %s is not a servo packet",
+                  self.port, len(data), addr)
         return None
 
     def send(self, data: bytes, addr) -> None:
@@ -133,6 +162,7 @@ class ArduPilotPlant(PlantVehicle):
 
     def __init__(self, *args, **kw) -> None:
         super().__init__(*args, **kw)
+        serve = self._compiled_serve()  # before the port is taken: asked for and not there is an error
         self.link = ArduPilotLink(self.port())
         self.last_count: int | None = None
         self.last_reply = b""
@@ -144,6 +174,45 @@ class ArduPilotPlant(PlantVehicle):
         self.missed = 0
         self.foreign = 0  # frames from another source than the served ArduPilot, not answered
         self._rate_warned = False
+        self._serve = serve
+        self.loop = None if serve is None else self._loop_state()  # None: the Python loop serves
+        self._pushed_reply = b""
+
+    def _compiled_serve(self):
+        """The compiled loop's entry point, or None for the Python loop (options.frame_loop: auto,
+        compiled or python)."""
+        choice = self.options.frame_loop
+        if choice == "python":
+            return None
+        try:
+            return frameloop.load().ardupilot_serve
+        except frameloop.FrameLoopUnavailable as error:
+            if choice == "compiled":
+                raise frameloop.FrameLoopUnavailable(f"the compiled frame loop is not available: {error}") from None
+            log.info("instance %d: the Python frame loop serves ArduPilot (the compiled one is not available: %s)",
+                     self.instance, error)
+            return None
+
+    def _loop_state(self) -> frameloop.LoopState:
+        """The compiled loop's state for this vehicle: its socket, its FMU's functions and values."""
+        fmu, state = self.fmu, frameloop.LoopState()
+        state.fd = self.link.sock.fileno()
+        state.component = self.host.slave.component
+        for name, function in (("set_real", fmu._set_real), ("do_step", fmu._do_step), ("get_real", fmu._get_real)):
+            setattr(state, name, ctypes.cast(function, ctypes.c_void_p).value)
+        state.in_refs[:] = list(fmu._in_refs)
+        state.n_out = len(fmu._out_refs)
+        state.out_refs[:state.n_out] = list(fmu._out_refs)
+        state.motor_map[:] = list(self.motor_map)
+        state.json_index[:] = [ACC_X, ACC_Y, ACC_Z, GYRO_X, GYRO_Y, GYRO_Z, X, Y, Z, VX, VY, VZ, QW, QX, QY, QZ]
+        state.step_size = self.host.step_size
+        state.poll_before_blocking = POLL_BEFORE_BLOCKING if self.options.speed == 0 else 0.0
+        # One vehicle: the loop may block for it. With others, it serves what has come and returns.
+        state.block = int(self.options.instances == 1)
+        state.slack, state.max_lag = PACE_SLACK, MAX_LAG
+        self._unpack_out = struct.Struct(f"{len(self.names)}d").unpack_from
+        self._state_ref = ctypes.byref(state)
+        return state
 
     @property
     def fds(self) -> frozenset[int]:
@@ -151,6 +220,11 @@ class ArduPilotPlant(PlantVehicle):
 
     def service(self, ready, now: float) -> float:
         times = self.times
+        if self.loop is not None and self.pending is None and not self.finished:
+            wake = self._serve_compiled(now)
+            if wake is not None:
+                return wake
+            now = time.monotonic()  # a datagram it handed back is in self.pending (or was garbage)
         times.start()
         while self.pending is None and self.link.sock.fileno() in ready:
             received = self.link.receive()  # one at a time: the rest waits until this frame is answered
@@ -167,6 +241,93 @@ class ArduPilotPlant(PlantVehicle):
             self.pending = None
             self._answer(packet, addr, now)
         return now + 0.5
+
+    def _serve_compiled(self, now: float) -> float | None:
+        """Frames served by the compiled loop until it needs this class: the wall time to be served
+        again, or None once a datagram it handed back has been taken (self.pending, if a frame)."""
+        s = self.loop
+        self._push(s, now)
+        addLoggerProxy(self.fmu._logger)
+        outcome = self._serve(self._state_ref)
+        self._pull(s)
+        if outcome == frameloop.HELD:
+            return s.due_at
+        if outcome == frameloop.YIELDED:
+            return time.monotonic() if s.block else time.monotonic() + MAX_BLOCK
+        if outcome == frameloop.HANDED_BACK:
+            addr = (socket.inet_ntoa(struct.pack("=I", s.from_addr)), socket.ntohs(s.from_port))
+            taken = self.link.take(ctypes.string_at(s.datagram, s.datagram_len), addr)
+            if taken is not None:
+                self._frame(*taken, time.monotonic())
+            return None
+        if outcome == frameloop.SET_FAILED:
+            raise self.fmu.failure(SET_REFUSED)
+        error = self.fmu.failure(STEP_FAILED if outcome == frameloop.STEP_FAILED else GET_FAILED)
+        if outcome == frameloop.STEP_FAILED:
+            self.host.failures += 1
+            self.step_failed(error)
+        raise error
+
+    def _push(self, s: frameloop.LoopState, now: float) -> None:
+        """This vehicle's state into the compiled loop's, as the Python path left it."""
+        host, pacer = self.host, self.pacer
+        s.origin, s.n = host.origin, host.n
+        s.last_count = -1 if self.last_count is None else self.last_count
+        s.has_peer = self.peer is not None
+        if self.peer is not None:
+            s.peer_addr = struct.unpack("=I", socket.inet_aton(self.peer[0]))[0]
+            s.peer_port = socket.htons(self.peer[1])
+        s.min_rate = 0.0 if self._rate_warned else MIN_RATE
+        s.applied[:] = self._applied
+        if self.last_reply is not self._pushed_reply:
+            ctypes.memmove(s.reply, self.last_reply, len(self.last_reply))
+            s.reply_len = len(self.last_reply)
+            self._pushed_reply = self.last_reply
+        s.pace_start, s.pace_n, s.period = pacer.start, pacer.n, pacer.period
+        # Back to Python after the step that ends the flight or makes a tap due (a tap whose wall
+        # interval has not passed yet is due no earlier than that), else within SERVE_SLICE.
+        until_sim, until_wall = math.inf, now + SERVE_SLICE
+        if self.options.duration is not None:
+            until_sim = self.options.duration - 1e-9
+        for tap, _ in self.taps:
+            if tap.next_wall <= now:
+                until_sim = min(until_sim, tap.next_sim)
+            else:
+                until_wall = min(until_wall, tap.next_wall)
+        s.yield_sim, s.yield_wall = until_sim, until_wall
+
+    def _pull(self, s: frameloop.LoopState) -> None:
+        """What the compiled loop did, into this vehicle's state, counters and frame costs."""
+        host, pacer, frames = self.host, self.pacer, s.frames
+        seconds = self.times.seconds
+        for phase in range(len(PHASES)):
+            seconds[phase] += s.phase[phase]
+        self.waited += s.waited
+        self.resends += s.resends
+        self.missed += s.missed
+        self.link.send_errors += s.send_errors
+        if s.resends or frames:
+            self.last_heard, self._newcomer = s.last_heard, None
+        self.last_count = None if s.last_count < 0 else s.last_count
+        self.armed = bool(s.armed)
+        self.motors, self._applied = list(s.motors), list(s.applied)
+        pacer.start, pacer.n = s.pace_start, s.pace_n
+        pacer.resyncs += s.resyncs
+        for k in range(s.n_lateness):
+            pacer.note_lateness(s.lateness[k])
+        if not frames:
+            return
+        host.n, host.failures = s.n, 0
+        host.time = host.origin + host.n * host.step_size
+        self.steps += frames
+        self.frames += frames
+        self.values = self._unpack_out(s.out)
+        self.last_reply = self._pushed_reply = ctypes.string_at(s.reply, s.reply_len)
+        self.answered()
+        if self.taps:
+            self._feed_taps()
+        if self.options.duration is not None and self.time >= self.options.duration - 1e-9:
+            self.finished = True
 
     def _from_peer(self, addr, now: float) -> bool:
         """Whether a frame from `addr` is the served ArduPilot's (or, unmistakably, its restart's)."""

@@ -20,6 +20,8 @@ from quadfmu.host import process_logger
 from ..hosting import FmuHost, StepFailed
 
 FMI_WARNING = 1  # fmi2Status above this: the call failed
+SET_REFUSED, STEP_FAILED, GET_FAILED = ("fmi2SetReal refused the motor commands", "doStep failed",
+                                        "fmi2GetReal failed")
 
 
 class FrameFmu:
@@ -44,7 +46,7 @@ class FrameFmu:
     def set_inputs(self, values: list[float]) -> None:
         self._in_values[:] = values
         if self._set_real(self.host.slave.component, self._in_refs, len(values), self._in_values) > FMI_WARNING:
-            raise StepFailed(self.host.last_error() or "fmi2SetReal refused the motor commands")
+            raise self.failure(SET_REFUSED)
 
     def step(self) -> None:
         """One communication step of the host (its time and step count advance)."""
@@ -52,15 +54,19 @@ class FrameFmu:
         addLoggerProxy(self._logger)
         if self._do_step(host.slave.component, host.time, host.step_size, 1) > FMI_WARNING:
             host.failures += 1
-            raise StepFailed(host.last_error() or "doStep failed")
+            raise self.failure(STEP_FAILED)
         host.failures = 0
         host.n += 1
         host.time = host.origin + host.n * host.step_size
 
+    def failure(self, what: str) -> StepFailed:
+        """The error of a failed call: the FMU's logged reason, else `what`."""
+        return StepFailed(self.host.last_error() or what)
+
     def read(self) -> tuple[float, ...]:
         """The outputs, in the order given."""
         if self._get_real(self.host.slave.component, self._out_refs, len(self.names), self._out_values) > FMI_WARNING:
-            raise StepFailed(self.host.last_error() or "fmi2GetReal failed")
+            raise self.failure(GET_FAILED)
         return self._unpack(self._out_values)
 
 

@@ -22,16 +22,10 @@ from pathlib import Path
 from .ardupilot import ArduPilotPlant
 from .profiles import PROFILES, PX4
 from .px4 import Px4Plant
-from .vehicle import PHASES, PlantOptions, PlantVehicle
+from .vehicle import MAX_BLOCK, PHASES, POLL_BEFORE_BLOCKING, PlantOptions, PlantVehicle
 
 __all__ = ["POLL_BEFORE_BLOCKING", "Plant", "PlantOptions", "PlantVehicle", "Waiter", "wait_readable"]
 
-# At --speed 0 the loop polls its sockets this long before it blocks. Blocking costs more than
-# the wait: on a 2-core VM a sleep and wake-up takes tens of microseconds of kernel time, and
-# the step after it runs on cold caches, while the autopilot's answer mostly comes within it.
-# Paced runs (--speed > 0) never poll: there the plant's share of a core matters more.
-POLL_BEFORE_BLOCKING = 0.002  # s
-MAX_BLOCK = 0.2  # s the loop blocks at most (a stop, a pause is seen within it)
 
 
 class Waiter:
@@ -173,6 +167,7 @@ class Plant:
         sim = min((v.time for v in self.vehicles), default=0.0)
         frames = sum(v.frames for v in self.vehicles)
         busy = sum(v.busy for v in self.vehicles)
+        waited = self.wait_seconds + sum(v.waited for v in self.vehicles)  # the compiled loops wait inside
         return {
             "autopilot": self.profile.name, "sim_time": sim, "wall_time": wall,
             "real_time_factor": sim / wall if wall > 0 else math.nan,
@@ -182,8 +177,8 @@ class Plant:
             "frame_us": {
                 **{k: sum(v.times.seconds[i] for v in self.vehicles) * 1e6 / frames if frames else math.nan
                    for i, k in enumerate(PHASES)},
-                "wait": 1e6 * self.wait_seconds / frames if frames else math.nan,
-                "loop": 1e6 * max(0.0, wall - busy - self.wait_seconds) / frames if frames else math.nan,
+                "wait": 1e6 * waited / frames if frames else math.nan,
+                "loop": 1e6 * max(0.0, wall - busy - waited) / frames if frames else math.nan,
             },
             "vehicles": [{"instance": v.instance, "vehicle": v.vehicle, "frame": int(v.frame), "sim_time": v.time,
                           "steps": v.steps, "frames": v.frames, "stalls": v.stalls, "restarts": v.restarts,

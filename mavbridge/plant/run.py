@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ..air import air_start_values
 from ..view import FlightOutputs
+from .frameloop import FrameLoopUnavailable
 from .launch import default_ardupilot_defaults, read_param_file, start_ardupilot, start_px4, stop_process
 from .lockstep import Plant, PlantOptions
 
@@ -34,7 +35,7 @@ def plant_options(args: argparse.Namespace) -> PlantOptions:
                         instances=args.instances, first_instance=args.first_instance, speed=args.speed,
                         rate=args.rate, home=tuple(args.home) if args.home else None,
                         sensor_noise=args.sensor_noise, seed=args.seed, duration=args.duration,
-                        parameters=air_start_values(args.wind, args.turbulence))
+                        parameters=air_start_values(args.wind, args.turbulence), frame_loop=args.frame_loop or "auto")
 
 
 def launch(plant: Plant, args: argparse.Namespace, workdir: Path) -> list[subprocess.Popen]:
@@ -126,7 +127,7 @@ def merge_stats(stats: list[dict]) -> dict:
 def run_one(args: argparse.Namespace) -> int:
     try:
         plant = Plant(plant_options(args))
-    except (OSError, ValueError, KeyError) as error:
+    except (OSError, ValueError, KeyError, FrameLoopUnavailable) as error:
         print(f"mavbridge: {error}", flush=True)
         return 1
     procs: list[subprocess.Popen] = []

@@ -33,6 +33,12 @@ STALL_REPORT = 2.0  # s of wall time between "still waiting" messages
 # 0.8 ms frame costs more CPU than the frame itself, and absolute deadlines keep the average
 # rate exact anyway (a ground station sees at most this much jitter).
 PACE_SLACK = 0.010  # s
+# At --speed 0 the loop polls its sockets this long before it blocks. Blocking costs more than
+# the wait: on a 2-core VM a sleep and wake-up takes tens of microseconds of kernel time, and
+# the step after it runs on cold caches, while the autopilot's answer mostly comes within it.
+# Paced runs (--speed > 0) never poll: there the plant's share of a core matters more.
+POLL_BEFORE_BLOCKING = 0.002  # s
+MAX_BLOCK = 0.2  # s the loop blocks at most (a stop, a pause is seen within it)
 
 # Where a frame's time goes (FrameTimes): the plant's side of one lockstep exchange.
 PHASES = ("receive", "decode", "fmu_set", "fmu_step", "fmu_get", "convert", "encode", "send")
@@ -55,6 +61,7 @@ class PlantOptions:
     duration: float | None = None  # s of simulation time per vehicle, then stop
     port: int | None = None  # the first instance's port; None: the autopilot's (4560 + N, 9002 + 10 N)
     parameters: dict = field(default_factory=dict)  # further FMU start values
+    frame_loop: str = "auto"  # ArduPilot: "compiled" (frameloop.py), "python", or "auto" (compiled if it builds)
 
 
 class FrameTimes:
@@ -129,6 +136,7 @@ class PlantVehicle:
         self.restarts = 0
         self.step_failures = 0
         self.times = FrameTimes()
+        self.waited = 0.0  # wall s spent waiting for the autopilot inside a compiled loop (not in `busy`)
         self._wait_since: float | None = None
         self.finished = False
         self.pacer = Pacer(self.step_size, options.speed)
@@ -195,8 +203,7 @@ class PlantVehicle:
         try:
             self.fmu.step()
         except StepFailed as error:
-            self.step_failures += 1
-            log.error("instance %d: FMU step at t = %.3f s failed: %s", self.instance, self.time, error)
+            self.step_failed(error)
             raise
         times.lap(FMU_STEP)
         self.values = self.fmu.read()
@@ -207,6 +214,10 @@ class PlantVehicle:
         if self.options.duration is not None and self.time >= self.options.duration - 1e-9:
             self.finished = True
         times.lap(FMU_GET)
+
+    def step_failed(self, error: StepFailed) -> None:
+        self.step_failures += 1
+        log.error("instance %d: FMU step at t = %.3f s failed: %s", self.instance, self.time, error)
 
     def new_flight(self, why: str) -> None:
         log.warning("instance %d: %s: new flight from home at t = 0", self.instance, why)
