@@ -225,7 +225,8 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     assert "run again with --resume" in output
     kept = {p.stem: p.stat().st_mtime_ns for p in runs.glob("*.json")}
     assert 1 <= len(kept) <= 3
-    assert flying and not _alive(flying)
+    assert flying
+    _wait("the interrupted campaign's processes gone", lambda: not _alive(flying), 30)  # exiting takes a moment
     refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
     env = dict(_env(), PATH=os.pathsep.join([str(BIN), os.environ.get("PATH", "")]))
