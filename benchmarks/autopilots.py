@@ -24,7 +24,10 @@ import argparse
 import json
 import math
 import os
+import select
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -48,12 +51,18 @@ SIH_AIRFRAME, SIH_SPEED = 10040, 50
 HEIGHT = {"px4": 2.5, "ardupilot": 5.0}
 RATE = {"px4": 250.0, "ardupilot": 1200.0}  # physics steps per simulated second
 AP_GUIDED = 4
+SO_TIMESTAMPNS = 35  # Linux: the kernel's receive time of each datagram, as ancillary data
 PHASES = ("receive", "decode", "fmu_set", "fmu_step", "fmu_get", "convert", "encode", "send", "wait", "loop")
 
 
 # --- one case, inside its namespace ------------------------------------------------------------
 class Telemetry:
-    """The autopilot's ground-station link (pymavlink) with a reader thread: the latest of each message."""
+    """The autopilot's ground-station link (pymavlink) with a reader thread: the latest of each message.
+
+    Each autopilot clock reading is paired with the wall time its datagram arrived (the kernel's
+    receive time on UDP), not the time the reader got to it: PX4 on its own physics at ~30x sends
+    telemetry faster than pymavlink parses it, so the reader falls behind and the socket drops
+    datagrams, and reading times would measure the reader."""
 
     def __init__(self, url: str) -> None:
         from pymavlink import mavutil
@@ -61,28 +70,56 @@ class Telemetry:
         self.mavutil = mavutil
         self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, dialect="common")
         self.latest: dict = {}
-        self.clocks: dict[int, int] = {}  # system id -> latest time_boot_ms
+        self.clocks: dict[int, tuple[int, float]] = {}  # system id -> (latest time_boot_ms, its arrival)
+        self.udp = url.startswith("udp")
+        if self.udp:
+            self.conn.port.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
 
+    def _datagrams(self):
+        """(messages, arrival wall time) of what came in within 0.2 s."""
+        if not self.udp:
+            m = self.conn.recv_match(blocking=True, timeout=0.2)
+            return ([m] if m is not None else []), time.time()
+        sock = self.conn.port
+        if not select.select([sock], [], [], 0.2)[0]:
+            return [], time.time()
+        data, ancillary, _, address = sock.recvmsg(65535, 64)
+        conn = self.conn  # as pymavlink's own reader: commands go to whoever sends, in its MAVLink version
+        conn.clients.add(address)
+        conn.clients_last_alive[address] = time.time()
+        if conn.first_byte:
+            conn.auto_mavlink_version(data)
+        arrived = next((struct.unpack("qq", d[:16]) for level, kind, d in ancillary
+                        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS), None)
+        return (self.conn.mav.parse_buffer(data) or []), (arrived[0] + 1e-9 * arrived[1] if arrived else time.time())
+
     def _read(self) -> None:
         while not self._stop.is_set():
             try:
-                m = self.conn.recv_match(blocking=True, timeout=0.2)
+                messages, arrived = self._datagrams()
             except OSError:
                 time.sleep(0.1)
                 continue
-            if m is not None and m.get_type() != "BAD_DATA":
+            for m in messages:
+                if m.get_type() == "BAD_DATA":
+                    continue
                 self.latest[m.get_type()] = m
                 if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
                     self.latest["AUTOPILOT_HEARTBEAT"] = m
-                if hasattr(m, "time_boot_ms"):
-                    self.clocks[m.get_srcSystem()] = max(self.clocks.get(m.get_srcSystem(), 0), m.time_boot_ms)
+                if hasattr(m, "time_boot_ms") and m.time_boot_ms > self.clocks.get(m.get_srcSystem(), (0, 0.0))[0]:
+                    self.clocks[m.get_srcSystem()] = (m.time_boot_ms, arrived)
 
     def clock(self, system: int = 1) -> float:
         """An autopilot's time since boot (s), from its latest message that carries one."""
-        return self.clocks.get(system, 0) / 1000.0
+        return self.clocks.get(system, (0, 0.0))[0] / 1000.0
+
+    def stamped(self, system: int = 1) -> tuple[float, float]:
+        """(time since boot, the wall time that reading arrived) of an autopilot."""
+        ms, arrived = self.clocks.get(system, (0, 0.0))
+        return ms / 1000.0, arrived
 
     def altitude(self) -> float:
         m = self.latest.get("GLOBAL_POSITION_INT")
@@ -224,24 +261,26 @@ def run_case(case: dict) -> dict:
         load = os.getloadavg()[0]
         # (a plant from another checkout may not write its statistics on SIGUSR1)
         first = _plant_stats(plant, stats_path) if plant and instances == 1 and not case.get("plant_tree") else None
-        t0, wall0 = [link.clock(k + 1) for k in range(instances)], time.monotonic()
+        t0, wall0 = [link.stamped(k + 1) for k in range(instances)], time.monotonic()
         cpu0 = {p.pid: _cpu_seconds(p.pid) for p in procs}
         if plant:
             cpu0.update({c: _cpu_seconds(c) for c in _children(plant.pid)})
         worst = 0.0
-        while min(link.clock(k + 1) - t0[k] for k in range(instances)) < case["seconds"]:
+        while min(link.clock(k + 1) - t0[k][0] for k in range(instances)) < case["seconds"]:
             if time.monotonic() - wall0 > 600:
                 raise RuntimeError("the window did not end within 600 s")
             if case["flight"] == "hover":
                 worst = max(worst, abs(link.altitude() - HEIGHT[autopilot]))
             time.sleep(0.02)
         wall = time.monotonic() - wall0
-        sims = [link.clock(k + 1) - t0[k] for k in range(instances)]
+        ends = [link.stamped(k + 1) for k in range(instances)]
+        sims = [end[0] - start[0] for start, end in zip(t0, ends)]
+        rates = [(end[0] - start[0]) / (end[1] - start[1]) for start, end in zip(t0, ends)]
         cpu = {p.pid: (_cpu_seconds(p.pid) - cpu0[p.pid]) / wall for p in procs}
         # A plant of several vehicles: its children's CPU (one process each) counts as the plant's.
         plant_cpu = (cpu[plant.pid] + _children_cpu(plant.pid, cpu0, wall)) if plant else None
-        result = {**case, "ok": True, "sim": min(sims), "wall": wall, "real_time_factor": min(sims) / wall,
-                  "throughput": sum(sims) / wall, "load": load, "hover_error": worst,
+        result = {**case, "ok": True, "sim": min(sims), "wall": wall, "real_time_factor": min(rates),
+                  "throughput": sum(rates), "load": load, "hover_error": worst,
                   "autopilot_cpu": cpu[procs[-1].pid], "plant_cpu": plant_cpu}
         if first:
             last = _plant_stats(plant, stats_path)

@@ -48,13 +48,23 @@ def run(name: str) -> tuple[str, str, float, float, bool]:
     return out.stdout.rstrip(), stamp, time.perf_counter() - started, load, True
 
 
+# A page can show one section as it is here: `--8<-- "benchmarks/results.md:NAME"` (pymdownx.snippets).
+def _marked(name: str, section: str) -> str:
+    heading, rest = section.split("\n", 1)
+    return f"{heading}\n<!-- --8<-- [start:{name}] -->\n{rest.strip()}\n<!-- --8<-- [end:{name}] -->"
+
+
+def _unmarked(section: str) -> str:
+    return "\n".join(line for line in section.splitlines() if not line.startswith("<!-- --8<-- ["))
+
+
 def main(names: list[str]) -> int:
     unknown = sorted(set(names) - set(BENCHMARKS))
     if unknown:
         print(f"unknown benchmark(s) {unknown}; known: {', '.join(BENCHMARKS)}", file=sys.stderr)
         return 2
     old = RESULTS.read_text().split("\n## ")[1:] if RESULTS.exists() else []
-    sections = {s.split("\n", 1)[0].split()[0]: "## " + s.rstrip() for s in old}
+    sections = {s.split("\n", 1)[0].split()[0]: "## " + _unmarked(s).rstrip() for s in old}
     status = 0
     for name in names or BENCHMARKS:
         print(f"running benchmarks/{name}.py ...", file=sys.stderr)
@@ -64,7 +74,7 @@ def main(names: list[str]) -> int:
                           f"{wall:.0f} s, on {platform.machine()} with {os.cpu_count()} cores (load average "
                           f"{load:.1f} at the start), Python {platform.python_version()}:\n\n"
                           f"```text\n{output}\n```")
-    body = "\n\n".join(sections[n] for n in BENCHMARKS if n in sections)
+    body = "\n\n".join(_marked(n, sections[n]) for n in BENCHMARKS if n in sections)
     RESULTS.write_text("<!-- written by benchmarks/report.py: do not edit by hand -->\n\n" + body + "\n")
     print(f"wrote {RESULTS}", file=sys.stderr)
     return status

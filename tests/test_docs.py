@@ -26,7 +26,11 @@ def test_docs_links_resolve_and_the_nav_lists_every_page():
             if "://" not in target:
                 assert (page.parent / target).exists(), (page.name, target)
     for included in re.findall(r'--8<-- "([^"]+)"', "".join(p.read_text() for p in (REPO / "docs").rglob("*.md"))):
-        assert (REPO / included).is_file(), included
+        path, _, section = included.partition(":")  # a file, or a named section of it
+        assert (REPO / path).is_file(), included
+        if section:
+            text = (REPO / path).read_text()
+            assert f"--8<-- [start:{section}]" in text and f"--8<-- [end:{section}]" in text, included
 
 
 def test_license_matches_pyproject():

@@ -271,7 +271,7 @@ class ArduPilotPlant(PlantVehicle):
     def _push(self, s: frameloop.LoopState, now: float) -> None:
         """This vehicle's state into the compiled loop's, as the Python path left it."""
         host, pacer = self.host, self.pacer
-        s.origin, s.n = host.origin, host.n
+        s.component, s.origin, s.n = host.slave.component, host.origin, host.n
         s.last_count = -1 if self.last_count is None else self.last_count
         s.has_peer = self.peer is not None
         if self.peer is not None:

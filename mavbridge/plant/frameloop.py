@@ -94,13 +94,16 @@ def load() -> ctypes.CDLL:
 
     key = hashlib.sha1(SOURCE.read_bytes()).hexdigest()[:12]
     folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
     target = folder / f"ardupilot_loop-{key}.so"
-    with open(folder / f"ardupilot_loop-{key}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # plants started together build it once
-        if not target.exists():
-            _build(target)
-    library = ctypes.CDLL(str(target))  # CDLL: the GIL is released while it serves frames
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(folder / f"ardupilot_loop-{key}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # plants started together build it once
+            if not target.exists():
+                _build(target)
+        library = ctypes.CDLL(str(target))  # CDLL: the GIL is released while it serves frames
+    except OSError as error:
+        raise FrameLoopUnavailable(f"cannot build or load {target}: {error}") from None
     library.ardupilot_serve.argtypes = [ctypes.POINTER(LoopState)]
     library.ardupilot_serve.restype = ctypes.c_int
     library.ardupilot_state_size.restype = ctypes.c_size_t

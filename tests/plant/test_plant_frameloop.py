@@ -215,3 +215,19 @@ def test_asking_for_the_compiled_loop_where_it_cannot_build_is_an_error_that_say
     px4 = subprocess.run([sys.executable, "-m", "mavbridge", "--autopilot", "px4", "--frame-loop", "python"],
                          capture_output=True, text=True, timeout=120, env=env)
     assert px4.returncode == 2 and "--frame-loop python is for --autopilot ardupilot" in px4.stderr
+
+
+def test_without_a_compiler_the_python_loop_serves_and_says_so(tmp_path, monkeypatch, caplog, quad_fmu):
+    (tmp_path / "bin").mkdir()
+    monkeypatch.setenv("PATH", str(tmp_path / "bin"))
+    monkeypatch.setenv("CC", "no-such-cc")
+    monkeypatch.setenv("QUADFMU_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(frameloop, "_library", None)  # as in a process that has not built it yet
+    with caplog.at_level("INFO", logger="mavbridge"):
+        s = Served(quad_fmu, "auto", speed=0)
+    try:
+        assert s.vehicle.loop is None
+        assert "the Python frame loop serves ArduPilot (the compiled one is not available: no C compiler" in caplog.text
+        assert s.exchange(_servo(1)).startswith(b'\n{"timestamp":0.000833333,')
+    finally:
+        s.close()
