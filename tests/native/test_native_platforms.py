@@ -125,11 +125,12 @@ def exact_line(stdout: str) -> tuple[float, float]:
 
 
 def cross_host(zig_target: str, folder: Path, *extra: str) -> Path:
-    """The C host compiled for another platform. The first Windows program makes zig build its MinGW
-    start-up code once (cached after): minutes on a loaded machine, hence the generous limit."""
+    """The C host compiled for another platform. Stripped (-s) as the library is: zig keys the C
+    libraries it builds for a target by such flags, and without it builds all of MinGW again for
+    the Windows host (~3 minutes here) instead of reusing what the library's build left."""
     exe = folder / f"c_host-{zig_target}"
     headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([*zig_cc(zig_target), "-O2", "-I", str(headers), "-o", str(exe), str(C_HOST), *extra],
+    subprocess.run([*zig_cc(zig_target), "-O2", "-s", "-I", str(headers), "-o", str(exe), str(C_HOST), *extra],
                    check=True, capture_output=True, timeout=900)
     return exe
 
