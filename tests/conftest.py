@@ -106,9 +106,12 @@ def any_quad(request, any_fmu):
 
 
 def pytest_collection_modifyitems(items):
-    """The real-autopilot flights first: they are the longest tests (20-60 s each), so with two
-    workers (pytest -n 2, as .ci/run does) they start at once instead of forming the tail."""
-    items.sort(key=lambda item: item.get_closest_marker("sitl") is None)
+    """The longest first, so that with two workers (pytest -n 2, as .ci/run does) they start at
+    once instead of forming the tail: the every-platform builds (one fixture, minutes of zig on a
+    fresh machine; first, they go to one worker together), then the real-autopilot flights
+    (20-60 s each), then the rest."""
+    items.sort(key=lambda item: 0 if "all_platforms" in getattr(item, "fixturenames", ()) else
+               1 if item.get_closest_marker("sitl") is not None else 2)
 
 
 def pytest_terminal_summary(terminalreporter):
