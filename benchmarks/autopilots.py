@@ -114,7 +114,7 @@ class Telemetry:
 
     def clock(self, system: int = 1) -> float:
         """An autopilot's time since boot (s), from its latest message that carries one."""
-        return self.clocks.get(system, (0, 0.0))[0] / 1000.0
+        return self.stamped(system)[0]
 
     def stamped(self, system: int = 1) -> tuple[float, float]:
         """(time since boot, the wall time that reading arrived) of an autopilot."""

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import math
 import socket
 import struct
 import time
@@ -28,7 +27,7 @@ from quadfmu.core.frames import quaternion_enu_to_ned
 
 from ..clock import MAX_LAG
 from . import frameloop
-from .fmuframe import GET_FAILED, SET_REFUSED, STEP_FAILED
+from .fmuframe import GET_FAILED, SET_REFUSED
 from .profiles import ARDUPILOT
 from .vehicle import (
     CONVERT,
@@ -262,10 +261,10 @@ class ArduPilotPlant(PlantVehicle):
             return None
         if outcome == frameloop.SET_FAILED:
             raise self.fmu.failure(SET_REFUSED)
-        error = self.fmu.failure(STEP_FAILED if outcome == frameloop.STEP_FAILED else GET_FAILED)
-        if outcome == frameloop.STEP_FAILED:
-            self.host.failures += 1
-            self.step_failed(error)
+        if outcome == frameloop.GET_FAILED:
+            raise self.fmu.failure(GET_FAILED)
+        error = self.fmu.step_refused()
+        self.step_failed(error)
         raise error
 
     def _push(self, s: frameloop.LoopState, now: float) -> None:
@@ -286,9 +285,7 @@ class ArduPilotPlant(PlantVehicle):
         s.pace_start, s.pace_n, s.period = pacer.start, pacer.n, pacer.period
         # Back to Python after the step that ends the flight or makes a tap due (a tap whose wall
         # interval has not passed yet is due no earlier than that), else within SERVE_SLICE.
-        until_sim, until_wall = math.inf, now + SERVE_SLICE
-        if self.options.duration is not None:
-            until_sim = self.options.duration - 1e-9
+        until_sim, until_wall = self.end_time, now + SERVE_SLICE
         for tap, _ in self.taps:
             if tap.next_wall <= now:
                 until_sim = min(until_sim, tap.next_sim)
@@ -298,7 +295,7 @@ class ArduPilotPlant(PlantVehicle):
 
     def _pull(self, s: frameloop.LoopState) -> None:
         """What the compiled loop did, into this vehicle's state, counters and frame costs."""
-        host, pacer, frames = self.host, self.pacer, s.frames
+        pacer, frames = self.pacer, s.frames
         seconds = self.times.seconds
         for phase in range(len(PHASES)):
             seconds[phase] += s.phase[phase]
@@ -317,17 +314,11 @@ class ArduPilotPlant(PlantVehicle):
             pacer.note_lateness(s.lateness[k])
         if not frames:
             return
-        host.n, host.failures = s.n, 0
-        host.time = host.origin + host.n * host.step_size
-        self.steps += frames
-        self.frames += frames
+        self.fmu.stepped_to(s.n)
         self.values = self._unpack_out(s.out)
         self.last_reply = self._pushed_reply = ctypes.string_at(s.reply, s.reply_len)
         self.answered()
-        if self.taps:
-            self._feed_taps()
-        if self.options.duration is not None and self.time >= self.options.duration - 1e-9:
-            self.finished = True
+        self.stepped(frames)
 
     def _from_peer(self, addr, now: float) -> bool:
         """Whether a frame from `addr` is the served ArduPilot's (or, unmistakably, its restart's)."""

@@ -53,11 +53,20 @@ class FrameFmu:
         host = self.host
         addLoggerProxy(self._logger)
         if self._do_step(host.slave.component, host.time, host.step_size, 1) > FMI_WARNING:
-            host.failures += 1
-            raise self.failure(STEP_FAILED)
+            raise self.step_refused()
+        self.stepped_to(host.n + 1)
+
+    def stepped_to(self, n: int) -> None:
+        """The host's account after its step n succeeded (here, or through these functions elsewhere)."""
+        host = self.host
         host.failures = 0
-        host.n += 1
-        host.time = host.origin + host.n * host.step_size
+        host.n = n
+        host.time = host.origin + n * host.step_size
+
+    def step_refused(self) -> StepFailed:
+        """The host's account of a refused doStep, and its error."""
+        self.host.failures += 1
+        return self.failure(STEP_FAILED)
 
     def failure(self, what: str) -> StepFailed:
         """The error of a failed call: the FMU's logged reason, else `what`."""

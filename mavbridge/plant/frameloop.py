@@ -15,13 +15,10 @@ from __future__ import annotations
 import ctypes
 import fcntl
 import hashlib
-import logging
 import os
 import subprocess
 import sys
 from pathlib import Path
-
-log = logging.getLogger("mavbridge")
 
 SOURCE = Path(__file__).resolve().parent / "c" / "ardupilot_loop.c"
 MAX_OUTPUTS, LATENESS, DATAGRAM, REPLY = 32, 256, 2048, 1024

@@ -27,7 +27,6 @@ from .vehicle import MAX_BLOCK, PHASES, POLL_BEFORE_BLOCKING, PlantOptions, Plan
 __all__ = ["POLL_BEFORE_BLOCKING", "Plant", "PlantOptions", "PlantVehicle", "Waiter", "wait_readable"]
 
 
-
 class Waiter:
     """Waits for any of a set of descriptors to become readable (poll(2), registered once)."""
 

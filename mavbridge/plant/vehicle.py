@@ -139,6 +139,9 @@ class PlantVehicle:
         self.waited = 0.0  # wall s spent waiting for the autopilot inside a compiled loop (not in `busy`)
         self._wait_since: float | None = None
         self.finished = False
+        # The flight ends with the step that reaches this simulation time (a little early: step
+        # times are sums of floats).
+        self.end_time = math.inf if options.duration is None else options.duration - 1e-9
         self.pacer = Pacer(self.step_size, options.speed)
         self.taps: list[tuple[Tap, list[int]]] = []
 
@@ -207,13 +210,17 @@ class PlantVehicle:
             raise
         times.lap(FMU_STEP)
         self.values = self.fmu.read()
-        self.steps += 1
-        self.frames += 1
+        self.stepped(1)
+        times.lap(FMU_GET)
+
+    def stepped(self, steps: int) -> None:
+        """After `steps` steps (here or in a compiled loop): count them, feed the taps, end the flight."""
+        self.steps += steps
+        self.frames += steps
         if self.taps:
             self._feed_taps()
-        if self.options.duration is not None and self.time >= self.options.duration - 1e-9:
+        if self.time >= self.end_time:
             self.finished = True
-        times.lap(FMU_GET)
 
     def step_failed(self, error: StepFailed) -> None:
         self.step_failures += 1

@@ -96,14 +96,15 @@ def _alive(procs: dict[int, str]) -> dict[int, str]:
     return alive
 
 
-def _wait(what: str, condition, timeout: float):
+def _wait(what: str, condition, timeout: float, left=None):
+    """condition()'s first true value within timeout s; else fails, with left() if given (what remains)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = condition()
         if value:
             return value
         time.sleep(0.2)
-    raise AssertionError(f"{what}: not within {timeout} s")
+    raise AssertionError(f"{what}: not within {timeout} s" + (f"; still there: {left()}" if left else ""))
 
 
 def _free_port() -> int:
@@ -181,10 +182,8 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
         victim.kill()
         victim.wait(timeout=10)
         # The flight process and its autopilot die with the worker (no orphans, no ports held).
-        deadline = time.monotonic() + 30  # SIGKILL is immediate; a loaded machine's teardown is not
-        while _alive(flying) and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert not _alive(flying), f"still running 30 s after the worker was killed: {_alive(flying)}"
+        # SIGKILL is immediate; a loaded machine's teardown is not
+        _wait("the killed worker's flight gone", lambda: not _alive(flying), 30, left=lambda: _alive(flying))
         output, _ = campaign.communicate(timeout=900)  # generous: a loaded machine slows every run
         assert campaign.returncode == 0, output
         rows = _rows(out)
@@ -226,7 +225,8 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     kept = {p.stem: p.stat().st_mtime_ns for p in runs.glob("*.json")}
     assert 1 <= len(kept) <= 3
     assert flying
-    _wait("the interrupted campaign's processes gone", lambda: not _alive(flying), 30)  # exiting takes a moment
+    _wait("the interrupted campaign's processes gone", lambda: not _alive(flying), 30,  # exiting takes a moment
+          left=lambda: _alive(flying))
     refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
     env = dict(_env(), PATH=os.pathsep.join([str(BIN), os.environ.get("PATH", "")]))

@@ -292,6 +292,16 @@ static int wait_readable(loop_state *s) {
     return ready > 0;
 }
 
+/* The last reply, to the ArduPilot served. */
+static void send_reply(loop_state *s) {
+    struct sockaddr_in to = {0};
+    to.sin_family = AF_INET;
+    to.sin_addr.s_addr = s->peer_addr;
+    to.sin_port = s->peer_port;
+    if (sendto(s->fd, s->reply, (size_t)s->reply_len, 0, (struct sockaddr *)&to, sizeof to) < 0)
+        s->send_errors += 1;
+}
+
 /* Answers the frame in datagram[]: set the motors (when they changed), step, read, reply. */
 static int answer(loop_state *s, double mark) {
     const unsigned char *d = s->datagram;
@@ -330,12 +340,7 @@ static int answer(loop_state *s, double mark) {
     if (length < 0)
         return HANDED_BACK;  /* cannot happen for 17 numbers; Python would say what is wrong */
     s->reply_len = length;
-    struct sockaddr_in to = {0};
-    to.sin_family = AF_INET;
-    to.sin_addr.s_addr = s->peer_addr;
-    to.sin_port = s->peer_port;
-    if (sendto(s->fd, s->reply, (size_t)length, 0, (struct sockaddr *)&to, sizeof to) < 0)
-        s->send_errors += 1;
+    send_reply(s);
     lap(s, SEND, mark);
     s->frames += 1;
     return -1;
@@ -390,9 +395,7 @@ int ardupilot_serve(loop_state *s) {
             s->last_heard = mark;
             if (count == s->last_count) {
                 s->resends += 1;  /* ArduPilot did not take the reply: the same answer again */
-                struct sockaddr_in to = from;
-                if (sendto(s->fd, s->reply, (size_t)s->reply_len, 0, (struct sockaddr *)&to, sizeof to) < 0)
-                    s->send_errors += 1;
+                send_reply(s);
                 lap(s, DECODE, mark);
                 continue;
             }
