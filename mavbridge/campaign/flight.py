@@ -3,8 +3,8 @@ instance number; then the metrics from the FMU's true state.
 
 It runs as a process of its own (`python -m mavbridge.campaign.flight RUN.json WORKDIR`, started
 by the runner), so a run that hangs or crashes is killed as a whole (its process group) and the
-worker goes on. The autopilot dies with this process (PR_SET_PDEATHSIG), this process with its
-runner. It writes WORKDIR/result.json and WORKDIR/trajectory.npz.
+worker goes on. This process dies with its runner (PR_SET_PDEATHSIG), and its process group with
+it (guard_group). It writes WORKDIR/result.json and WORKDIR/trajectory.npz.
 """
 
 from __future__ import annotations
@@ -60,6 +60,29 @@ def die_with_parent() -> None:
     """In a child before exec: SIGKILL when the parent dies, however it dies."""
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def guard_group() -> None:
+    """Fork a watchdog that SIGKILLs this process group once this process has died, however it died.
+
+    PR_SET_PDEATHSIG reaches only a direct child, and is not inherited: when a killed worker takes
+    this process with it, PX4 dies too, but the start-up shell PX4 forks (etc/init.d-posix/rcS) can
+    outlive it. The group (this process leads it: the runner starts it in a session of its own)
+    holds all of them."""
+    if os.getpgid(0) != os.getpid():
+        return  # not a group of its own (run by hand in a shell's job): nothing to guard
+    parent = os.getpid()
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGUSR1})
+    if os.fork():
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGUSR1})
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGUSR1)
+        if os.getppid() == parent:  # else the parent died before prctl: act now
+            signal.sigwait({signal.SIGUSR1})
+        os.killpg(0, signal.SIGKILL)
+    finally:
+        os._exit(0)
 
 
 def px4_folder(source: Path, cache: Path) -> Path:
@@ -366,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m mavbridge.campaign.flight RUN.json WORKDIR", file=sys.stderr)
         return 2
     job = json.loads(Path(argv[0]).read_text())
+    guard_group()
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     run(job["flight"], job["instance"], Path(job["fmu"]), Path(argv[1]))
     return 0
