@@ -31,6 +31,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..fmu.build import model_description, quad_spec
+from .compiled import cc_identity, compiled
 from .model import generate
 from .platforms import NativeBuildError, Platform, cross_compile, host_platform, platforms_of, zig_available
 
@@ -104,11 +105,6 @@ def prebuilt_binary(tag: str, platform: Platform) -> Path | None:
     return None
 
 
-# this machine's binary, by build tag: the FMI 2.0 and FMI 3.0 FMUs of one build carry the same
-# library, compiled once in a process
-_host_binaries: dict[str, bytes] = {}
-
-
 def platform_binary(platform: Platform, sources: Path, tag: str, target: Path, work: Path) -> None:
     """Write quad_native for `platform` to `target`: this machine's with its C compiler (without one:
     the package's prebuilt binary for these sources); any other with zig cc."""
@@ -123,10 +119,7 @@ def platform_binary(platform: Platform, sources: Path, tag: str, target: Path, w
             raise
         shutil.copyfile(prebuilt, target)
         return
-    if tag not in _host_binaries:
-        compile_binary(sources, target)
-        _host_binaries[tag] = target.read_bytes()
-    target.write_bytes(_host_binaries[tag])
+    compiled(("cc", tag, cc_identity(compiler()), *CFLAGS), target, lambda out: compile_binary(sources, out))
 
 
 def native_model_description(tag: str, fmi_version: int = 2) -> bytes:

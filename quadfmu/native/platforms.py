@@ -10,6 +10,7 @@ libSystem's for macOS. macOS gets one universal binary (x86-64 and arm64) under 
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import struct
@@ -17,6 +18,8 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+
+from .compiled import compiled, zig_identity
 
 
 class NativeBuildError(RuntimeError):
@@ -81,42 +84,39 @@ def zig_cc(target: str) -> list[str]:
     return [sys.executable, "-m", "ziglang", "cc", "-target", target]
 
 
-# thin images compiled in this process, by (build tag, zig target): the FMI 2.0 and FMI 3.0 FMUs
-# of one build carry the same library (darwin64's universal binary holds FMI 3.0's two), compiled once
-_images: dict[tuple[str, str], bytes] = {}
-
-
 def cross_compile(platform: Platform, flags: tuple[str, ...], sources: Path, c_files: tuple[str, ...], target: Path,
                   work: Path, tag: str) -> None:
-    """Compile quad_native for `platform` with zig cc (one binary per target, merged when universal)."""
+    """Compile quad_native for `platform` with zig cc (one binary per target, merged when universal;
+    each kept by compiled.py, so the FMI 2.0 and 3.0 builds of one source compile it once)."""
     images = []
     for zig_target in platform.targets:
-        if (tag, zig_target) in _images:
-            images.append(_images[tag, zig_target])
-            continue
         # written by a relative name in a folder of its own: a Mach-O library carries the name it was
         # written as (its install name), so an absolute temporary path would make every build differ
         folder = work / zig_target
         folder.mkdir(parents=True, exist_ok=True)
         out = folder / f"quad_native{platform.suffix}"
-        command = [*zig_cc(zig_target), *flags, "-s", "-shared", "-I", str(sources.resolve()), "-o", out.name,
-                   *(str((sources / name).resolve()) for name in c_files)]
-        if "windows" not in zig_target:
-            command.append("-lm")
-        env = {**os.environ}
-        # zig keeps its compiled C libraries in a cache; the default (~/.cache/zig) is fine, but a
-        # read-only or missing home must not fail the build
-        env.setdefault("ZIG_GLOBAL_CACHE_DIR", str(_zig_cache()))
-        result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=folder)
-        if result.returncode != 0:
-            raise NativeBuildError(f"cross-compiling quad_native for {zig_target} failed "
-                                   f"({' '.join(command)}):\n{result.stderr}")
-        _images[tag, zig_target] = out.read_bytes()
-        images.append(_images[tag, zig_target])
+        compiled(("zig", tag, zig_identity(), zig_target, *flags), out,
+                 functools.partial(_zig_compile, zig_target, flags, sources, c_files))
+        images.append(out.read_bytes())
     if len(images) == 1:
         target.write_bytes(images[0])
     else:
         write_universal(images, target)
+
+
+def _zig_compile(zig_target: str, flags: tuple[str, ...], sources: Path, c_files: tuple[str, ...], out: Path) -> None:
+    command = [*zig_cc(zig_target), *flags, "-s", "-shared", "-I", str(sources.resolve()), "-o", out.name,
+               *(str((sources / name).resolve()) for name in c_files)]
+    if "windows" not in zig_target:
+        command.append("-lm")
+    env = {**os.environ}
+    # zig keeps its compiled C libraries in a cache; the default (~/.cache/zig) is fine, but a
+    # read-only or missing home must not fail the build
+    env.setdefault("ZIG_GLOBAL_CACHE_DIR", str(_zig_cache()))
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=out.parent)
+    if result.returncode != 0:
+        raise NativeBuildError(f"cross-compiling quad_native for {zig_target} failed "
+                               f"({' '.join(command)}):\n{result.stderr}")
 
 
 def _zig_cache() -> Path:
