@@ -148,8 +148,10 @@ def main() -> int:
                       f"{(failed.stderr or '').strip().splitlines()[-1:] or ['no message']}")
         if platforms == "all" and (program := wine()):
             exe_win = tmp / "c_host.exe"
+            # in tmp: zig names its own sources relative to a working directory that holds them (a
+            # checkout with its venv), and keys its C libraries by that name: MinGW would build again
             subprocess.run([*zig_cc("x86_64-windows-gnu"), "-O2", "-s", "-I", str(HEADERS), "-o", str(exe_win),
-                            str(C_HOST)], check=True, capture_output=True)
+                            str(C_HOST)], check=True, capture_output=True, cwd=tmp)
             env = {"PATH": os.environ.get("PATH", ""), "HOME": str(tmp), "WINEPREFIX": str(tmp / "wine"),
                    "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
             rows.append(("quad_native.fmu, win64 under Wine (smoke)",
@@ -157,7 +159,7 @@ def main() -> int:
         if platforms == "all" and shutil.which("qemu-aarch64") and AARCH64_SYSROOT.is_dir():
             exe_arm = tmp / "c_host_aarch64"
             subprocess.run([*zig_cc("aarch64-linux-gnu.2.17"), "-O2", "-s", "-I", str(HEADERS), "-o", str(exe_arm),
-                            str(C_HOST), "-ldl"], check=True, capture_output=True)
+                            str(C_HOST), "-ldl"], check=True, capture_output=True, cwd=tmp)
             rows.append(("quad_native.fmu, aarch64 under qemu (smoke)",
                          timed_host(["qemu-aarch64", "-L", str(AARCH64_SYSROOT), str(exe_arm),
                                      *host_command(native, tmp, steps)], {"PATH": "/usr/bin:/bin"})))

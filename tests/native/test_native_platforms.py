@@ -125,13 +125,14 @@ def exact_line(stdout: str) -> tuple[float, float]:
 
 
 def cross_host(zig_target: str, folder: Path, *extra: str) -> Path:
-    """The C host compiled for another platform. Stripped (-s) as the library is: zig keys the C
-    libraries it builds for a target by such flags, and without it builds all of MinGW again for
-    the Windows host (~3 minutes here) instead of reusing what the library's build left."""
+    """The C host compiled for another platform, reusing the C libraries zig built for the
+    library's build (MinGW: ~150 s here). zig keys them by the path it names its own sources by,
+    which is relative when the working directory holds them (the checkout, if the venv is in it):
+    so it runs in `folder`, as the build runs in a temporary one."""
     exe = folder / f"c_host-{zig_target}"
     headers = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([*zig_cc(zig_target), "-O2", "-s", "-I", str(headers), "-o", str(exe), str(C_HOST), *extra],
-                   check=True, capture_output=True, timeout=900)
+                   check=True, capture_output=True, timeout=900, cwd=folder)
     return exe
 
 
