@@ -16,6 +16,7 @@ defines.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import types
@@ -489,7 +490,14 @@ def model_source(funcs: list[Traced]) -> tuple[str, dict[str, int]]:
 
 def generate() -> dict[str, str]:
     """{file name: text} of the generated sources."""
+    return dict(_generated())
+
+
+@functools.cache
+def _generated() -> tuple[tuple[str, str], ...]:
+    # Traced once a process (~4 s): the core it traces is the code this process runs, which does not
+    # change under it; a build and each check of a cached FMU's tag (registry) need the same text.
     funcs = traced_functions()
     source, _ = model_source(funcs)
-    return {"quad_model.h": header(funcs), "quad_model.c": source}
+    return (("quad_model.h", header(funcs)), ("quad_model.c", source))
 

@@ -61,7 +61,17 @@ def test_tracing_leaves_the_scalar_namespace_as_it_was():
     assert vars(backend.SCALAR) == before
 
 
-def test_a_new_core_term_reaches_the_c(monkeypatch):
+@pytest.fixture
+def changed_core(monkeypatch):
+    """For a test that changes the core: model.generate() keeps its trace for the process (the
+    core cannot change under a process but here), so it is traced again inside and after it."""
+    model._generated.cache_clear()
+    yield monkeypatch
+    monkeypatch.undo()
+    model._generated.cache_clear()
+
+
+def test_a_new_core_term_reaches_the_c(changed_core):
     """A drag force added to the Euler-Lagrange rhs appears in every C
     function built on that rhs: the rhs, the four integrators."""
     original = dynamics_el.make_rhs
@@ -76,7 +86,7 @@ def test_a_new_core_term_reaches_the_c(monkeypatch):
 
         return dragged
 
-    monkeypatch.setattr(dynamics_el, "make_rhs", with_drag)
+    changed_core.setattr(dynamics_el, "make_rhs", with_drag)
     for name in ("quad_rhs_el", "quad_euler_el", "quad_semi_implicit_el", "quad_rk4_el", "quad_dopri_el"):
         assert "0.0123456789" in function_text(name), name
     assert "0.0123456789" not in function_text("quad_rhs_quat")
@@ -108,7 +118,7 @@ def test_the_hand_written_c_mirrors_the_cores_state_and_inputs():
     assert inputs == c_inputs, f"QuadInputs in quad_model.h differs from Inputs: {sorted(inputs ^ c_inputs)}"
 
 
-def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(monkeypatch, tmp_path):
+def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(changed_core, tmp_path):
     """A formula with `if p.<selector>:` (the X frame's `if frame == X:` is one) is traced once
     per value, and a C dispatcher picks the variant; the sources still compile."""
     from quadfmu.core import vehicle
@@ -122,13 +132,14 @@ def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(monkeypa
             return thrust, tx, ty, -tz
         return thrust, tx, ty, tz
 
-    monkeypatch.setattr(vehicle, "applied_wrench", branching)
+    changed_core.setattr(vehicle, "applied_wrench", branching)
     text = function_text("quad_rotor_wrench")
     assert "static void quad_rotor_wrench__frame1__ground_contact0(" in text
     assert "static void quad_rotor_wrench__frame2__ground_contact1(" in text
     assert ("if (p->frame == 1 && p->ground_contact == 0) { quad_rotor_wrench__frame1__ground_contact0(p, omega, "
             "efficiency, wrench); return; }") in text
     write_sources(tmp_path / "sources")
+    assert "quad_rotor_wrench__frame2__ground_contact1" in (tmp_path / "sources" / "quad_model.c").read_text()
     compile_binary(tmp_path / "sources", tmp_path / "quad_native.so")
     assert (tmp_path / "quad_native.so").stat().st_size > 10000
 
