@@ -108,10 +108,16 @@ def any_quad(request, any_fmu):
 def pytest_collection_modifyitems(items):
     """The longest first, so that with two workers (pytest -n 2, as .ci/run does) they start at
     once instead of forming the tail: the every-platform builds (one fixture, minutes of zig on a
-    fresh machine; first, they go to one worker together), then the real-autopilot flights
-    (20-60 s each), then the rest."""
-    items.sort(key=lambda item: 0 if "all_platforms" in getattr(item, "fixturenames", ()) else
-               1 if item.get_closest_marker("sitl") is not None else 2)
+    fresh machine), then the real-autopilot flights (20-60 s each), then the other slow tests, then
+    the rest. The every-platform tests are one xdist group, so one worker builds their fixture;
+    every other test is handed to whichever worker is free (pyproject.toml: --dist loadgroup)."""
+    def rank(item) -> int:
+        if "all_platforms" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("all_platforms"))
+            return 0
+        return 1 if item.get_closest_marker("sitl") else 2 if item.get_closest_marker("slow") else 3
+
+    items.sort(key=rank)
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -26,6 +26,7 @@ import tempfile
 import uuid
 import zipfile
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -241,12 +242,12 @@ def build_native(dest: Path | str | None = None, fmi_version: int = 2, platforms
         tag = write_sources(sources)
         if fmi_version == 3:
             (sources / "buildDescription.xml").write_bytes(build_description())
-        binaries = []
-        for p in chosen:
-            binary = tmp / "binaries" / p.folder(fmi_version) / f"{MODEL_IDENTIFIER}{p.suffix}"
+        binaries = [tmp / "binaries" / p.folder(fmi_version) / f"{MODEL_IDENTIFIER}{p.suffix}" for p in chosen]
+        for binary in binaries:
             binary.parent.mkdir(parents=True)
-            platform_binary(p, sources, tag, binary, tmp)
-            binaries.append(binary)
+        # each compile is a compiler process of its own (~10 s), so the platforms compile side by side
+        with ThreadPoolExecutor(max_workers=max(1, min(len(chosen), os.cpu_count() or 1))) as pool:
+            list(pool.map(lambda p, binary: platform_binary(p, sources, tag, binary, tmp), chosen, binaries))
         dest.parent.mkdir(parents=True, exist_ok=True)
         partial = dest.with_name(f".{dest.name}.{os.getpid()}.part")
         try:

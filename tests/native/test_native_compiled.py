@@ -44,14 +44,13 @@ def test_cc_identity_names_the_compiler_and_its_version():
 
 
 @pytest.mark.slow
-def test_the_fmi3_build_reuses_the_fmi2_builds_library(native_fmu, tmp_path, monkeypatch):
-    monkeypatch.setenv("QUADFMU_CACHE", str(tmp_path / "cache"))
-    fmi2 = build_native(tmp_path / FMU_NAMES[2])
-    kept = list((tmp_path / "cache" / "compiled").iterdir())
-    assert len(kept) == 1
-    stamp = kept[0].stat().st_mtime_ns
+def test_the_fmi3_build_reuses_the_fmi2_builds_library(native_fmu, fmu_cache, tmp_path):
+    """native_fmu (FMI 2.0) was built into this session's cache; FMI 3.0 of the same sources compiles nothing."""
+    folder = fmu_cache / "compiled"
+    before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
     fmi3 = build_native(tmp_path / FMU_NAMES[3], 3)
-    assert [p.stat().st_mtime_ns for p in (tmp_path / "cache" / "compiled").iterdir()] == [stamp]
-    with zipfile.ZipFile(fmi2) as two, zipfile.ZipFile(fmi3) as three:
-        assert two.read("binaries/linux64/quad_native.so") == three.read("binaries/x86_64-linux/quad_native.so") \
-            == kept[0].read_bytes()
+    assert {p.name: p.stat().st_mtime_ns for p in folder.iterdir()} == before
+    with zipfile.ZipFile(native_fmu) as two, zipfile.ZipFile(fmi3) as three:
+        library = two.read("binaries/linux64/quad_native.so")
+        assert library == three.read("binaries/x86_64-linux/quad_native.so")
+    assert library in {p.read_bytes() for p in folder.iterdir()}

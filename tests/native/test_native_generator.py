@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
 
 import pytest
 
@@ -122,7 +123,7 @@ def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(changed_
     """A formula with `if p.<selector>:` (the X frame's `if frame == X:` is one) is traced once
     per value, and a C dispatcher picks the variant; the sources still compile."""
     from quadfmu.core import vehicle
-    from quadfmu.native.build import compile_binary, write_sources
+    from quadfmu.native.build import CFLAGS, compiler, write_sources
 
     original = vehicle.applied_wrench
 
@@ -138,10 +139,13 @@ def test_a_branch_on_a_fixed_selector_becomes_variants_and_a_dispatcher(changed_
     assert "static void quad_rotor_wrench__frame2__ground_contact1(" in text
     assert ("if (p->frame == 1 && p->ground_contact == 0) { quad_rotor_wrench__frame1__ground_contact0(p, omega, "
             "efficiency, wrench); return; }") in text
-    write_sources(tmp_path / "sources")
-    assert "quad_rotor_wrench__frame2__ground_contact1" in (tmp_path / "sources" / "quad_model.c").read_text()
-    compile_binary(tmp_path / "sources", tmp_path / "quad_native.so")
-    assert (tmp_path / "quad_native.so").stat().st_size > 10000
+    sources = tmp_path / "sources"
+    write_sources(sources)
+    assert "quad_rotor_wrench__frame2__ground_contact1" in (sources / "quad_model.c").read_text()
+    # the one file the change touches compiles, as the build compiles it (the others are as ever)
+    subprocess.run([compiler(), *CFLAGS, "-c", "-I", str(sources), "-o", str(tmp_path / "quad_model.o"),
+                    str(sources / "quad_model.c")], check=True)
+    assert (tmp_path / "quad_model.o").stat().st_size > 10000
 
 
 def test_every_message_reaches_the_c_as_a_format_that_prints_the_same_words():
