@@ -111,13 +111,11 @@ def pytest_collection_modifyitems(items):
     fresh machine), then the real-autopilot flights (20-60 s each), then the other slow tests, then
     the rest. The every-platform tests are one xdist group, so one worker builds their fixture;
     every other test is handed to whichever worker is free (pyproject.toml: --dist loadgroup)."""
-    def rank(item) -> int:
-        if "all_platforms" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("all_platforms"))
-            return 0
-        return 1 if item.get_closest_marker("sitl") else 2 if item.get_closest_marker("slow") else 3
-
-    items.sort(key=rank)
+    platforms = [item for item in items if "all_platforms" in getattr(item, "fixturenames", ())]
+    for item in platforms:
+        item.add_marker(pytest.mark.xdist_group("all_platforms"))
+    items.sort(key=lambda item: 0 if item in platforms else 1 if item.get_closest_marker("sitl")
+               else 2 if item.get_closest_marker("slow") else 3)
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -56,10 +56,14 @@ class RunFailed(RuntimeError):
     pass
 
 
+def signal_on_parent_death(signum: int) -> None:
+    """The kernel sends this process `signum` when its parent dies, however it dies."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signum)
+
+
 def die_with_parent() -> None:
     """In a child before exec: SIGKILL when the parent dies, however it dies."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    signal_on_parent_death(signal.SIGKILL)
 
 
 def guard_group() -> None:
@@ -77,7 +81,7 @@ def guard_group() -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGUSR1})
         return
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGUSR1)
+        signal_on_parent_death(signal.SIGUSR1)
         if os.getppid() == parent:  # else the parent died before prctl: act now
             signal.sigwait({signal.SIGUSR1})
         os.killpg(0, signal.SIGKILL)

@@ -7,9 +7,9 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from procs import alive, started
 
 # A stand-in for a flight: the autopilot (sh) starts a process of its own (sleep, like PX4's rcS),
 # which has no PR_SET_PDEATHSIG of its own.
@@ -25,14 +25,6 @@ time.sleep(300)
 """
 
 
-def _running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.parametrize("guarded", [True, False])
 def test_a_killed_flights_autopilot_leaves_nothing_behind_with_the_guard_and_its_children_without(guarded):
     flight = subprocess.Popen([sys.executable, "-c", FLIGHT, "guarded" if guarded else "bare"],
@@ -40,18 +32,19 @@ def test_a_killed_flights_autopilot_leaves_nothing_behind_with_the_guard_and_its
     pids = []
     try:
         pids = [int(p) for p in flight.stdout.readline().split()]
-        assert len(pids) == 2 and all(_running(p) for p in pids), pids
+        procs = started(pids)
+        assert len(pids) == 2 and alive(procs).keys() == set(pids), pids
         flight.kill()  # as a worker killed mid-flight takes its flight along: no chance to clean up
         flight.wait(timeout=10)
         # Guarded, all of them go; bare, the autopilot goes (and then its child's fate is plain).
-        awaited = pids if guarded else pids[:1]
+        awaited = procs if guarded else {pids[0]: procs[pids[0]]}
         deadline = time.monotonic() + 10
-        while any(_running(p) for p in awaited) and time.monotonic() < deadline:
+        while alive(awaited) and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.2)
-        left = [p for p in pids if _running(p)]
+        left = sorted(alive(procs))
         if guarded:
-            assert left == [], f"still running after the flight was killed: {left}"
+            assert left == [], f"still running after the flight was killed: {alive(procs)}"
         else:  # the premise: PR_SET_PDEATHSIG takes the autopilot, not what the autopilot started
             assert left == [pids[1]], left
     finally:

@@ -25,6 +25,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 from page_commands import commands, words
+from procs import alive, command, descendants
 
 from mavbridge.campaign import instances
 from mavbridge.campaign.report import FIGURES
@@ -54,46 +55,6 @@ def _examples(folder: Path) -> Path:
 
 def _mavbridge(*args: str) -> list[str]:
     return [str(BIN / "mavbridge"), *args]
-
-
-def _stat(pid: int) -> list[str] | None:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-
-
-def _descendants(pid: int) -> dict[int, str]:
-    """pid -> start time of every process below pid (the start time tells a pid reused later)."""
-    children: dict[int, list[tuple[int, str]]] = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        fields = _stat(int(stat.parent.name))
-        if fields:
-            children.setdefault(int(fields[1]), []).append((int(stat.parent.name), fields[19]))
-    found, todo = {}, [pid]
-    while todo:
-        for child, started in children.get(todo.pop(), []):
-            found[child] = started
-            todo.append(child)
-    return found
-
-
-def _command(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-    except OSError:
-        return ""
-
-
-def _alive(procs: dict[int, str]) -> dict[int, str]:
-    """Those of procs still running (not zombies, not a new process under a reused pid), with
-    their states and command lines."""
-    alive = {}
-    for pid, started in procs.items():
-        fields = _stat(pid)
-        if fields and fields[0] != "Z" and fields[19] == started:
-            alive[pid] = f"{fields[0]} {_command(pid)}"
-    return alive
 
 
 def _wait(what: str, condition, timeout: float, left=None):
@@ -174,16 +135,16 @@ def test_px4_campaign_on_a_real_dask_cluster_survives_a_worker_killed_mid_flight
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
         victim = procs[1]
         # Its flight is under way once the worker has an autopilot among its descendants (the flight's child).
-        _wait("a flight on worker 0", lambda: any("bin/px4 -d -i " in _command(p) for p in _descendants(victim.pid)),
+        _wait("a flight on worker 0", lambda: any("bin/px4 -d -i " in command(p) for p in descendants(victim.pid)),
               180)
         time.sleep(1.0)  # into its flight; a short mission on a fast machine is over within a few seconds
-        flying = _descendants(victim.pid)
+        flying = descendants(victim.pid)
         assert len(flying) >= 2, flying
         victim.kill()
         victim.wait(timeout=10)
         # The flight process and its autopilot die with the worker (no orphans, no ports held).
         # SIGKILL is immediate; a loaded machine's teardown is not
-        _wait("the killed worker's flight gone", lambda: not _alive(flying), 30, left=lambda: _alive(flying))
+        _wait("the killed worker's flight gone", lambda: not alive(flying), 30, left=lambda: alive(flying))
         output, _ = campaign.communicate(timeout=900)  # generous: a loaded machine slows every run
         assert campaign.returncode == 0, output
         rows = _rows(out)
@@ -212,12 +173,12 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     """docs/campaigns.md's `--resume` line, as typed, after the same command without it was interrupted."""
     (resume,) = [c for c in commands(REPO / "docs" / "campaigns.md") if words(c).endswith("--resume")]
     out = _examples(tmp_path) / "ardupilot"
-    command = _mavbridge(*shlex.split(words(resume))[1:-1])
-    first = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    without_resume = _mavbridge(*shlex.split(words(resume))[1:-1])
+    first = subprocess.Popen(without_resume, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              start_new_session=True, cwd=tmp_path)
     runs = out / "runs"
     _wait("a finished run", lambda: runs.is_dir() and list(runs.glob("*.json")), 600)
-    flying = _descendants(first.pid)  # once it has exited, what it leaves is no longer below it
+    flying = descendants(first.pid)  # once it has exited, what it leaves is no longer below it
     first.send_signal(signal.SIGINT)
     output, _ = first.communicate(timeout=120)
     assert first.returncode == 130, output
@@ -225,9 +186,9 @@ def test_an_interrupted_ardupilot_campaign_keeps_its_finished_runs_and_resumes_t
     kept = {p.stem: p.stat().st_mtime_ns for p in runs.glob("*.json")}
     assert 1 <= len(kept) <= 3
     assert flying
-    _wait("the interrupted campaign's processes gone", lambda: not _alive(flying), 30,  # exiting takes a moment
-          left=lambda: _alive(flying))
-    refused = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    _wait("the interrupted campaign's processes gone", lambda: not alive(flying), 30,  # exiting takes a moment
+          left=lambda: alive(flying))
+    refused = subprocess.run(without_resume, env=_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr
     env = dict(_env(), PATH=os.pathsep.join([str(BIN), os.environ.get("PATH", "")]))
     second = subprocess.run(["bash", "-c", resume], env=env, capture_output=True, text=True, timeout=900,
